@@ -26,7 +26,7 @@ from embodied.config import ConfigError
 __all__ = ["FORMAT", "MAGIC", "CheckpointError", "load_checkpoint", "save_checkpoint"]
 
 MAGIC = b"EMBODIED-CHECKPOINT\n"
-FORMAT = 1
+FORMAT = 2  # 2: genome snapshots live in genomes.npz only, not in the checkpoint
 
 
 class CheckpointError(ConfigError):

@@ -30,10 +30,12 @@ import platform
 import shutil
 import subprocess
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.lib.format as npf
 
 from embodied.config import Config, ConfigError
 from embodied.exchange import ReceptionLog
@@ -43,6 +45,7 @@ from embodied.world import World
 __all__ = ["RUN_FILES", "Recorder", "RunFolder", "git_commit", "write_json_atomic", "write_table"]
 
 _SNAPSHOT_FIELDS = ("steps", "genomes", "founders", "sources", "times")
+_CHUNK = 1 << 22  # bytes copied at a time when genomes.npz is rewritten
 
 RUN_FILES = (
     "config.json",
@@ -219,7 +222,7 @@ class Recorder:
         self._sent = self._heard = self._accepted = 0
         self._rec_ints: list[np.ndarray] = []
         self._rec_floats: list[np.ndarray] = []
-        self._snaps: dict[str, list[Any]] = {k: [] for k in _SNAPSHOT_FIELDS}
+        self._snap_steps: list[int] = []
         self.rows: list[dict[str, float]] = []
         self._metrics: io.TextIOWrapper | None = None
         self._receptions: io.TextIOWrapper | None = None
@@ -247,7 +250,6 @@ class Recorder:
             self._receptions.write(",".join(ReceptionLog.COLUMNS) + "\n")
             self._receptions.flush()
         self._snapshot(world)
-        self._write_genomes()
 
     def on_step(self, world: World) -> None:
         if self.evaluator is not None:
@@ -268,7 +270,6 @@ class Recorder:
             self._row(world)
         if t % self.genomes_every == 0:
             self._snapshot(world)
-            self._write_genomes()
 
     def on_end(self, world: World) -> None:
         """A finished run gets a last (partial-interval) row and genome snapshot; a run
@@ -279,9 +280,8 @@ class Recorder:
             return
         if world.step_index % self.every != 0:
             self._row(world)
-        if not self._snaps["steps"] or self._snaps["steps"][-1] != world.step_index:
+        if not self._snap_steps or self._snap_steps[-1] != world.step_index:
             self._snapshot(world)
-            self._write_genomes()
 
     # ------------------------------------------------------------------ writing
 
@@ -347,22 +347,16 @@ class Recorder:
                 f.flush()
 
     def _snapshot(self, world: World) -> None:
-        s = self._snaps
-        s["steps"].append(world.step_index)
-        s["genomes"].append(world.genome.copy())
-        s["founders"].append(world.gene_founder.astype(np.int32))
-        s["sources"].append(world.gene_source.astype(np.int32))
-        s["times"].append(world.gene_time.copy())
-
-    def _write_genomes(self) -> None:
-        path = self.folder / "genomes.npz"
-        tmp = path.with_name("genomes.tmp.npz")
-        with open(tmp, "wb") as f:
-            arrays = {k: np.stack(v) for k, v in self._snaps.items() if k != "steps"}
-            np.savez(f, steps=np.array(self._snaps["steps"], dtype=np.int64), **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        """Append this step's genomes and lineage to genomes.npz (atomically replaced)."""
+        self._snap_steps.append(world.step_index)
+        arrays = {
+            "steps": np.array([world.step_index], dtype=np.int64),
+            "genomes": world.genome[None],
+            "founders": world.gene_founder.astype(np.int32)[None],
+            "sources": world.gene_source.astype(np.int32)[None],
+            "times": world.gene_time[None],
+        }
+        _rewrite_genomes(self.folder / "genomes.npz", len(self._snap_steps) - 1, arrays)
 
     def close(self) -> None:
         for f in (self._metrics, self._receptions):
@@ -410,7 +404,7 @@ class Recorder:
             "columns": list(self.columns),
             "counters": (self._sent, self._heard, self._accepted),
             "evaluator": self.evaluator.state_dict() if self.evaluator is not None else {},
-            "snapshots": {k: list(v) for k, v in self._snaps.items()},
+            "snapshot_steps": list(self._snap_steps),
         }
 
     def restore(self, offsets: dict[str, Any]) -> None:
@@ -421,7 +415,7 @@ class Recorder:
         self._sent, self._heard, self._accepted = offsets["counters"]
         if self.evaluator is not None:
             self.evaluator.load_state_dict(offsets["evaluator"])
-        self._snaps = {k: list(offsets["snapshots"][k]) for k in _SNAPSHOT_FIELDS}
+        self._snap_steps = list(offsets["snapshot_steps"])
         mpath = self.folder / "metrics.csv"
         with open(mpath, "r+b") as f:
             f.truncate(offsets["metrics_bytes"])
@@ -432,7 +426,62 @@ class Recorder:
             with open(rpath, "r+b") as f:
                 f.truncate(offsets["receptions_bytes"])
             self._receptions = open(rpath, "a", encoding="utf-8")
-        self._write_genomes()
+        _rewrite_genomes(self.folder / "genomes.npz", len(self._snap_steps))
+
+
+def _rewrite_genomes(path: Path, keep: int, new: dict[str, np.ndarray] | None = None) -> None:
+    """Rewrite genomes.npz as its first ``keep`` snapshots plus ``new`` (one more each).
+
+    Each member is streamed from the old file into the new one, so only one snapshot is
+    ever in memory: holding every snapshot cost 8 MB each at 10,000 robots (measured), and
+    stacking them to write doubled that. The new file replaces the old atomically.
+    """
+    tmp = path.with_name("genomes.tmp.npz")
+    old = zipfile.ZipFile(path) if keep > 0 else None
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as out:
+            for name in _SNAPSHOT_FIELDS:
+                src = old.open(name + ".npy") if old is not None else None
+                if src is not None:
+                    major, _ = npf.read_magic(src)
+                    read = npf.read_array_header_1_0 if major == 1 else npf.read_array_header_2_0
+                    shape, fortran, dtype = read(src)
+                    if len(shape) == 0 or shape[0] < keep or fortran:
+                        raise ConfigError(
+                            "genomes.npz", f"{name} {shape}", f"at least {keep} snapshots"
+                        )
+                    row = shape[1:]
+                else:
+                    row, dtype = new[name].shape[1:], new[name].dtype
+                add = 0 if new is None else 1
+                if new is not None and (new[name].shape[1:] != row or new[name].dtype != dtype):
+                    raise ConfigError(
+                        "genomes.npz", f"{name} {row} {dtype}", f"{new[name].shape[1:]} arrays"
+                    )
+                header = {
+                    "descr": npf.dtype_to_descr(dtype),
+                    "fortran_order": False,
+                    "shape": (keep + add, *row),
+                }
+                with out.open(name + ".npy", "w", force_zip64=True) as dst:
+                    npf.write_array_header_2_0(dst, header)
+                    if src is not None:
+                        left = keep * int(np.prod(row, dtype=np.int64)) * dtype.itemsize
+                        while left > 0:
+                            chunk = src.read(min(left, _CHUNK))
+                            if not chunk:
+                                raise ConfigError("genomes.npz", "truncated", f"{keep} snapshots")
+                            dst.write(chunk)
+                            left -= len(chunk)
+                        src.close()
+                    if new is not None:
+                        dst.write(np.ascontiguousarray(new[name], dtype=dtype).tobytes())
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+    finally:
+        if old is not None:
+            old.close()
+    os.replace(tmp, path)
 
 
 def _fmt(v: Any) -> Any:
