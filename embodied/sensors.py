@@ -36,6 +36,7 @@ import numba as nb
 import numpy as np
 
 from embodied.config import Config, ConfigError
+from embodied.draws import fill_standard_normal
 from embodied.raycast import Scene, cast_ir_rays, collect_candidates, light_readings, table_ir
 
 __all__ = [
@@ -252,9 +253,21 @@ class Sensors:
         self._d_start = np.zeros(n + 1, dtype=np.int64)
         self._s_items = np.zeros(4 * n + 16, dtype=np.int64)
         self._d_items = np.zeros(8 * n + 16, dtype=np.int64)
-        self._ir_noise = np.zeros((n, self.n_ir))
-        self._light_noise = np.zeros((n, self.n_light))
-        self._ground_noise = np.zeros(n)
+        # one buffer for the step's sensor noise, drawn in one call in the order IR,
+        # light, ground (the same numbers as three draws in that order)
+        cs = cfg.sensors
+        sizes = (
+            n * self.n_ir if cs.ir.noise_sd > 0 else 0,
+            n * self.n_light if cs.light.noise_sd > 0 else 0,
+            n if cs.ground.noise_sd > 0 else 0,
+        )
+        self._noise = np.zeros(sum(sizes))
+        a, b = sizes[0], sizes[0] + sizes[1]
+        self._ir_noise = self._noise[:a].reshape(n, self.n_ir) if a else np.zeros((n, self.n_ir))
+        self._light_noise = (
+            self._noise[a:b].reshape(n, self.n_light) if b > a else np.zeros((n, self.n_light))
+        )
+        self._ground_noise = self._noise[b:] if sizes[2] else np.zeros(n)
 
     def set_lights(self, lights: np.ndarray) -> None:
         """Rows of (x, y, intensity)."""
@@ -346,9 +359,8 @@ class Sensors:
                     self.enki_alpha,
                     self.ir_raw,
                 )
+        fill_standard_normal(rng, self._noise)
         if self.n_ir:
-            if cfg.ir.noise_sd > 0:
-                rng.standard_normal(out=self._ir_noise)
             apply_noise(
                 self.ir_raw, self.ir_gain, self.ir_offset, self._ir_noise, cfg.ir.noise_sd, ir_out
             )
@@ -364,8 +376,6 @@ class Sensors:
                 True,
                 self.light_raw,
             )
-            if cfg.light.noise_sd > 0:
-                rng.standard_normal(out=self._light_noise)
             apply_noise(
                 self.light_raw,
                 self.light_gain,
@@ -375,11 +385,11 @@ class Sensors:
                 light_out,
             )
 
-    def ground_noise(self, grey: np.ndarray, out: np.ndarray, rng: np.random.Generator) -> None:
-        """Ground sensor reading: floor grey level plus noise, clipped to [0, 1]."""
+    def ground_noise(self, grey: np.ndarray, out: np.ndarray) -> None:
+        """Ground sensor reading: floor grey level plus the noise :meth:`sense` drew, clipped
+        to [0, 1]."""
         sd = self.cfg.sensors.ground.noise_sd
         if sd > 0:
-            rng.standard_normal(out=self._ground_noise)
             np.clip(grey + sd * self._ground_noise, 0.0, 1.0, out=out)
         else:
             out[:] = grey

@@ -48,6 +48,7 @@ import numpy as np
 from embodied.arena import Arena, Box, Cylinder, Wall, boundary_ccw
 from embodied.config import Config, ConfigError
 from embodied.controllers import make_controller
+from embodied.draws import fill_standard_normal
 from embodied.energy import energy_step
 from embodied.exchange import ReceptionLog, make_protocol
 from embodied.floor import Floor
@@ -362,7 +363,7 @@ class World:
             self.contact,
             self.streams["sensor_noise"],
         )
-        self.sensors.ground_noise(self.grey, self.ground, self.streams["sensor_noise"])
+        self.sensors.ground_noise(self.grey, self.ground)
         np.divide(self.battery, self.cfg.energy.capacity, out=self.battery_level)
         _ground_speed(self.vel, self.heading, self.cfg.robot.max_speed, self.speed)
         self._gather_inputs()
@@ -385,7 +386,7 @@ class World:
     def _actuate(self) -> None:
         sd = self.cfg.motors.noise_sd
         if sd > 0:
-            self.streams["motor_noise"].standard_normal(out=self._wheel_noise)
+            fill_standard_normal(self.streams["motor_noise"], self._wheel_noise)
         robot = self.cfg.robot
         _drive_speeds(
             self.commands,

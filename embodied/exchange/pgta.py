@@ -63,7 +63,8 @@ def choose_senders(
         sent[i] = 0
         if not alive[i]:
             continue
-        p = rate * max(perf[i] ** k_send, floor)
+        x = perf[i]
+        p = rate * max(x if k_send == 1.0 else x**k_send, floor)
         if u_send[i] < p:
             senders[m] = i
             m += 1
@@ -113,7 +114,8 @@ def receive_genes(
         s = pairs[p, 0]
         r = pairs[p, 1]
         e_r = perf[r]
-        accept = u_accept[p] < (1.0 - e_r) ** k_accept
+        q = 1.0 - e_r
+        accept = u_accept[p] < (q if k_accept == 1.0 else q**k_accept)
         if whole:
             before = np.nan
             after = np.nan
