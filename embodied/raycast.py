@@ -138,6 +138,7 @@ class Scene:
         self.dyn_items = np.zeros(e, dtype=np.int64)
         self.nbr_start = np.zeros(e + 1, dtype=np.int64)
         self.nbr = np.zeros(max(16, 8 * e), dtype=np.int64)
+        self._pairs = np.zeros((self.nbr.shape[0] // 2 + 1, 2), dtype=np.int64)
         self._counts = np.zeros(e, dtype=np.int64)
         self._pack()
         self._cell_scratch = np.zeros(e, dtype=np.int64)
@@ -180,10 +181,12 @@ class Scene:
                 self.nbr_start,
                 self.nbr,
                 self._counts,
+                self._pairs,
             )
             if m >= 0:
                 break
             self.nbr = np.zeros(2 * (-1 - m), dtype=np.int64)
+            self._pairs = np.zeros((self.nbr.shape[0] // 2 + 1, 2), dtype=np.int64)
             self._pack()
 
 
