@@ -161,7 +161,7 @@ def _pymunk_alone(world, steps: int) -> float:
     t = time.perf_counter()
     for k in range(steps):
         ph.read(world.pos, world.heading, world.vel, world.angvel, world.obj_pos, world.obj_angle)
-        ph.drive(world.heading, v[k], w[k])
+        ph.drive(world.heading_cs, v[k], w[k])
         ph.space.step(world.dt)
     el = (time.perf_counter() - t) / steps
     world._after_physics()

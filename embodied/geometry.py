@@ -142,6 +142,15 @@ def grid_meta(lo: tuple[float, float], hi: tuple[float, float], cell: float) -> 
 
 
 @nb.njit(cache=True)
+def heading_cos_sin(heading: FloatArray, out: FloatArray) -> None:
+    """out[i] = (cos, sin) of heading[i]: computed once a step for every kernel that
+    turns robot-frame vectors into world vectors (rays, light sensors, drive, speed)."""
+    for i in range(heading.shape[0]):
+        out[i, 0] = math.cos(heading[i])
+        out[i, 1] = math.sin(heading[i])
+
+
+@nb.njit(cache=True)
 def build_point_grid(
     xy: FloatArray, meta: FloatArray, start: IntArray, items: IntArray, cell_idx: IntArray
 ) -> None:

@@ -237,12 +237,13 @@ class Physics:
             pb.set_space_bodies(self.space, _WRITE_POS, self._out_pos)
             self._pending = False
 
-    def drive(self, heading: np.ndarray, v: np.ndarray, w: np.ndarray) -> None:
-        """Set every control body's velocity: forward speed v (m/s) and turn rate w (rad/s).
+    def drive(self, cs: np.ndarray, v: np.ndarray, w: np.ndarray) -> None:
+        """Set every control body's velocity: forward speed v (m/s) and turn rate w (rad/s)
+        along the headings whose cos and sin are ``cs`` (N, 2).
 
         Must follow :meth:`read` (it writes back the other bodies' velocities read there).
         """
-        _pack_drive(self._vel, self.control_rows, heading, v, w)
+        _pack_drive(self._vel, self.control_rows, cs, v, w)
         if self._pending:
             self._pv[:, 0:2] = self._pos_all
             self._pv[:, 2:5] = self._vel
@@ -319,11 +320,11 @@ def _unpack(
 
 
 @nb.njit(cache=True)
-def _pack_drive(vel_all, control_rows, heading, v, w):  # pragma: no cover
+def _pack_drive(vel_all, control_rows, cs, v, w):  # pragma: no cover
     for i in range(control_rows.shape[0]):
         r = control_rows[i]
-        vel_all[r, 0] = v[i] * math.cos(heading[i])
-        vel_all[r, 1] = v[i] * math.sin(heading[i])
+        vel_all[r, 0] = v[i] * cs[i, 0]
+        vel_all[r, 1] = v[i] * cs[i, 1]
         vel_all[r, 2] = w[i]
 
 

@@ -300,7 +300,7 @@ def collect_candidates(
 @nb.njit(cache=True)
 def cast_ir_rays(
     pos,
-    heading,
+    cs,
     body_r,
     mount_cs,
     ray_cs,
@@ -316,7 +316,7 @@ def cast_ir_rays(
     """Distance along every IR ray of every robot to the first surface it meets.
 
     Args:
-        pos: (N, 2) robot centres, m; heading: (N,) rad.
+        pos: (N, 2) robot centres, m; cs: (N, 2) cos and sin of the headings.
         mount_cs: (S, 2) cos and sin of each sensor's bearing on the body edge (sensors
             face outward).
         ray_cs: (S, K, 2) cos and sin of each ray's direction in the robot frame.
@@ -343,8 +343,8 @@ def cast_ir_rays(
             continue
         px = pos[i, 0]
         py = pos[i, 1]
-        ch = math.cos(heading[i])
-        sh = math.sin(heading[i])
+        ch = cs[i, 0]
+        sh = cs[i, 1]
         for s in range(s_count):
             mx = ch * mount_cs[s, 0] - sh * mount_cs[s, 1]
             my = sh * mount_cs[s, 0] + ch * mount_cs[s, 1]
@@ -572,11 +572,12 @@ def _blocked(ax, ay, bx, by, occluders):  # pragma: no cover
 
 @nb.njit(cache=True)
 def light_readings(
-    pos, heading, body_r, mount_cs, lights, min_d, occluders, occlude, out
+    pos, cs, body_r, mount_cs, lights, min_d, occluders, occlude, out
 ):  # pragma: no cover
     """Light sensor readings: sum over lights of I cos+(off-axis angle) / d^2.
 
     Args:
+        cs: (N, 2) cos and sin of the headings.
         mount_cs: (L, 2) cos and sin of each sensor's bearing; sensors face outward.
         lights: (M, 3) rows of (x, y, intensity); intensity is the on-axis reading at 1 m.
         min_d: distances below this count as this (the lamp's own size).
@@ -589,8 +590,8 @@ def light_readings(
     for i in range(n):
         px = pos[i, 0]
         py = pos[i, 1]
-        ch = math.cos(heading[i])
-        sh = math.sin(heading[i])
+        ch = cs[i, 0]
+        sh = cs[i, 1]
         out[i, :] = 0.0
         for m in range(lights.shape[0]):
             lx = lights[m, 0]

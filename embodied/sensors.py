@@ -278,6 +278,7 @@ class Sensors:
         sc: Scene,
         pos: np.ndarray,
         heading: np.ndarray,
+        heading_cs: np.ndarray,
         ir_out: np.ndarray,
         light_out: np.ndarray,
         contact_out: np.ndarray,
@@ -287,6 +288,7 @@ class Sensors:
 
         Args:
             sc: the world's ray-casting scene, updated to the current poses.
+            heading_cs: (N, 2) cos and sin of ``heading``.
             ir_out: (N, S) noisy IR readings in [0, 1].
             light_out: (N, L) noisy light readings in [0, 1].
             contact_out: (N,) bumper.
@@ -334,7 +336,7 @@ class Sensors:
         else:
             cast_ir_rays(
                 pos,
-                heading,
+                heading_cs,
                 r,
                 self.ir_mount_cs,
                 self.ray_cs,
@@ -367,7 +369,7 @@ class Sensors:
         if self.n_light:
             light_readings(
                 pos,
-                heading,
+                heading_cs,
                 r,
                 self.light_mount_cs,
                 self.lights,

@@ -52,7 +52,7 @@ from embodied.draws import fill_standard_normal
 from embodied.energy import energy_step
 from embodied.exchange import ReceptionLog, make_protocol
 from embodied.floor import Floor
-from embodied.geometry import point_segment_distance
+from embodied.geometry import heading_cos_sin, point_segment_distance
 from embodied.performance import Percepts, make_measure
 from embodied.physics import Physics, separate_overlaps
 from embodied.raycast import Scene
@@ -174,6 +174,7 @@ class World:
             pos, heading = place_robots(arena, cfg, self.streams["placement"])
         self.pos = np.ascontiguousarray(pos, dtype=np.float64).copy()
         self.heading = np.ascontiguousarray(heading, dtype=np.float64).copy()
+        self.heading_cs = np.zeros((n, 2))
         self.vel = np.zeros((n, 2))
         self.angvel = np.zeros(n)
         self.physics = Physics(arena, cfg.robot, self.pos, self.heading)
@@ -358,6 +359,7 @@ class World:
             self.scene,
             self.pos,
             self.heading,
+            self.heading_cs,
             self.ir,
             self.light,
             self.contact,
@@ -365,7 +367,7 @@ class World:
         )
         self.sensors.ground_noise(self.grey, self.ground)
         np.divide(self.battery, self.cfg.energy.capacity, out=self.battery_level)
-        _ground_speed(self.vel, self.heading, self.cfg.robot.max_speed, self.speed)
+        _ground_speed(self.vel, self.heading_cs, self.cfg.robot.max_speed, self.speed)
         self._gather_inputs()
 
     def _gather_inputs(self) -> None:
@@ -400,13 +402,14 @@ class World:
         )
         if self.measure.needs_odometry:
             _odometry(self.odometry, self._v, self._w, self.dt)
-        self.physics.drive(self.heading, self._v, self._w)
+        self.physics.drive(self.heading_cs, self._v, self._w)
 
     def _physics(self) -> None:
         self.physics.step(self.dt, self.cfg.run.substeps)
         self.physics.read(
             self.pos, self.heading, self.vel, self.angvel, self.obj_pos, self.obj_angle
         )
+        heading_cos_sin(self.heading, self.heading_cs)
         sc = self.scene
         # the lists built at the end of the last step (with the skin) still hold every
         # pair that can touch now, so only the positions are refreshed before separating
@@ -427,6 +430,7 @@ class World:
         self.floor.under(self.pos, self.grey, self.powered, self.station)
 
     def _after_physics(self) -> None:
+        heading_cos_sin(self.heading, self.heading_cs)
         self.scene.update(self.pos, self.obj_pos, self.obj_angle)
         self.floor.under(self.pos, self.grey, self.powered, self.station)
 
@@ -597,9 +601,9 @@ def _drive_speeds(commands, noise, sd, top, wheel_base, wheels, v, w):  # pragma
 
 
 @nb.njit(cache=True)
-def _ground_speed(vel, heading, top, out):  # pragma: no cover
+def _ground_speed(vel, cs, top, out):  # pragma: no cover
     for i in range(vel.shape[0]):
-        v = (vel[i, 0] * math.cos(heading[i]) + vel[i, 1] * math.sin(heading[i])) / top
+        v = (vel[i, 0] * cs[i, 0] + vel[i, 1] * cs[i, 1]) / top
         out[i] = min(1.0, max(-1.0, v))
 
 
