@@ -324,14 +324,21 @@ def cast_ir_rays(
         static, dynamic: the scene tuples; ``s_*``/``d_*``: candidate lists from
             :func:`collect_candidates` with the same reach.
         out_dist: (N, S, K) output distances from the sensor window, capped at max_range.
+
+    The loops run candidate by candidate, then sensor, then ray: a robot has about one
+    candidate, so sensor-major loops spent their time leaving loops of zero or one
+    candidate (measured: 255 -> about 200 us at 1,000 robots in the step, same output).
     """
     st_seg, st_circ = static[0], static[1]
     circ, seg_start, dseg = dynamic[0], dynamic[1], dynamic[2]
     n = pos.shape[0]
     s_count = mount_cs.shape[0]
     k_count = ray_cs.shape[1]
-    vis = np.empty(max(1, circ.shape[0]), dtype=np.int64)
-    vis_s = np.empty(max(1, st_seg.shape[0] + st_circ.shape[0]), dtype=np.int64)
+    # this robot's sensor windows and rays in world coordinates
+    win = np.empty((s_count, 4))
+    ray = np.empty((s_count, k_count, 4))
+    best = np.empty((s_count, k_count))
+    seen = np.empty(s_count, dtype=np.bool_)
     far = max_range + _PULLBACK
     for i in range(n):
         s0, s1 = s_start[i], s_start[i + 1]
@@ -350,76 +357,74 @@ def cast_ir_rays(
             my = sh * mount_cs[s, 0] + ch * mount_cs[s, 1]
             wx = px + body_r * mx
             wy = py + body_r * my
-            # candidates this sensor can see: in front of its window and within range
-            nv = 0
-            for q in range(d0, d1):
-                j = d_items[q]
-                cx = circ[j, 0] - wx
-                cy = circ[j, 1] - wy
-                rr = circ[j, 2] + far
-                if cx * mx + cy * my >= -circ[j, 2] and cx * cx + cy * cy <= rr * rr:
-                    vis[nv] = j
-                    nv += 1
-            nvs = 0
-            for q in range(s0, s1):
-                item = s_items[q]
-                if item >= 0:
-                    near = (
-                        point_segment_distance(
-                            wx,
-                            wy,
-                            st_seg[item, 0],
-                            st_seg[item, 1],
-                            st_seg[item, 2],
-                            st_seg[item, 3],
-                        )
-                        <= far
-                    )
-                else:
-                    j = -1 - item
-                    near = math.hypot(st_circ[j, 0] - wx, st_circ[j, 1] - wy) <= st_circ[j, 2] + far
-                if near:
-                    vis_s[nvs] = item
-                    nvs += 1
-            if nv == 0 and nvs == 0:
-                for k in range(k_count):
-                    out_dist[i, s, k] = max_range
-                continue
+            win[s, 0] = mx
+            win[s, 1] = my
+            win[s, 2] = wx
+            win[s, 3] = wy
+            seen[s] = False
             for k in range(k_count):
                 dx = ch * ray_cs[s, k, 0] - sh * ray_cs[s, k, 1]
                 dy = sh * ray_cs[s, k, 0] + ch * ray_cs[s, k, 1]
-                ox = wx - _PULLBACK * dx
-                oy = wy - _PULLBACK * dy
-                best = far
-                for q in range(nvs):
-                    item = vis_s[q]
-                    if item >= 0:
-                        t = ray_segment(
-                            ox,
-                            oy,
-                            dx,
-                            dy,
-                            st_seg[item, 0],
-                            st_seg[item, 1],
-                            st_seg[item, 2],
-                            st_seg[item, 3],
-                        )
+                ray[s, k, 0] = wx - _PULLBACK * dx
+                ray[s, k, 1] = wy - _PULLBACK * dy
+                ray[s, k, 2] = dx
+                ray[s, k, 3] = dy
+                best[s, k] = far
+        # candidate by candidate: a sensor tests the candidates in front of its window
+        # and within range, each ray keeps its nearest hit (a minimum: order-free)
+        for q in range(d0, d1):
+            j = d_items[q]
+            cx0 = circ[j, 0]
+            cy0 = circ[j, 1]
+            rj = circ[j, 2]
+            rr = rj + far
+            e0 = seg_start[j]
+            e1 = seg_start[j + 1]
+            for s in range(s_count):
+                cx = cx0 - win[s, 2]
+                cy = cy0 - win[s, 3]
+                if cx * win[s, 0] + cy * win[s, 1] < -rj or cx * cx + cy * cy > rr * rr:
+                    continue
+                seen[s] = True
+                for k in range(k_count):
+                    ox, oy, dx, dy = ray[s, k, 0], ray[s, k, 1], ray[s, k, 2], ray[s, k, 3]
+                    if e1 == e0:
+                        t = ray_circle(ox, oy, dx, dy, cx0, cy0, rj)
                     else:
-                        j = -1 - item
-                        t = ray_circle(ox, oy, dx, dy, st_circ[j, 0], st_circ[j, 1], st_circ[j, 2])
-                    best = min(best, t)
-                for q in range(nv):
-                    j = vis[q]
-                    if seg_start[j + 1] == seg_start[j]:
-                        t = ray_circle(ox, oy, dx, dy, circ[j, 0], circ[j, 1], circ[j, 2])
-                        best = min(best, t)
-                    else:
-                        for e in range(seg_start[j], seg_start[j + 1]):
-                            t = ray_segment(
-                                ox, oy, dx, dy, dseg[e, 0], dseg[e, 1], dseg[e, 2], dseg[e, 3]
-                            )
-                            best = min(best, t)
-                out_dist[i, s, k] = min(max_range, max(0.0, best - _PULLBACK))
+                        t = INF
+                        for e in range(e0, e1):
+                            ax, ay, bx, by = dseg[e, 0], dseg[e, 1], dseg[e, 2], dseg[e, 3]
+                            t = min(t, ray_segment(ox, oy, dx, dy, ax, ay, bx, by))
+                    best[s, k] = min(best[s, k], t)
+        for q in range(s0, s1):
+            item = s_items[q]
+            for s in range(s_count):
+                wx = win[s, 2]
+                wy = win[s, 3]
+                if item >= 0:
+                    ax, ay = st_seg[item, 0], st_seg[item, 1]
+                    bx, by = st_seg[item, 2], st_seg[item, 3]
+                    if point_segment_distance(wx, wy, ax, ay, bx, by) > far:
+                        continue
+                    seen[s] = True
+                    for k in range(k_count):
+                        ox, oy, dx, dy = ray[s, k, 0], ray[s, k, 1], ray[s, k, 2], ray[s, k, 3]
+                        best[s, k] = min(best[s, k], ray_segment(ox, oy, dx, dy, ax, ay, bx, by))
+                else:
+                    j = -1 - item
+                    cx0, cy0, rj = st_circ[j, 0], st_circ[j, 1], st_circ[j, 2]
+                    if math.hypot(cx0 - wx, cy0 - wy) > rj + far:
+                        continue
+                    seen[s] = True
+                    for k in range(k_count):
+                        ox, oy, dx, dy = ray[s, k, 0], ray[s, k, 1], ray[s, k, 2], ray[s, k, 3]
+                        best[s, k] = min(best[s, k], ray_circle(ox, oy, dx, dy, cx0, cy0, rj))
+        for s in range(s_count):
+            for k in range(k_count):
+                if seen[s]:
+                    out_dist[i, s, k] = min(max_range, max(0.0, best[s, k] - _PULLBACK))
+                else:
+                    out_dist[i, s, k] = max_range
 
 
 @nb.njit(cache=True)
