@@ -330,7 +330,7 @@ def _pack_drive(vel_all, control_rows, cs, v, w):  # pragma: no cover
 
 @nb.njit(cache=True)
 def separate_overlaps(
-    n_robots, n_boundary, static, dynamic, inv_mass, slop, iterations, touched, gap, far
+    n_robots, n_boundary, static, dynamic, inv_mass, slop, iterations, touched, work, gap, far
 ):  # pragma: no cover
     """Push overlapping bodies apart until no overlap exceeds ``slop`` (Gauss-Seidel passes).
 
@@ -345,6 +345,9 @@ def separate_overlaps(
 
     Args:
         touched: (E, 2) bool scratch (bodies moved in the previous / current pass).
+        work: (2, E) int scratch, the same sets as lists: later passes visit only the
+            bodies listed (in index order) instead of scanning all E for flags; crowds take
+            20 to 30 passes (measured at 1,000 robots), so the scans cost more than the pushes.
         gap: (N,) each robot's gap to the nearest surface when it sensed, this step.
         far: robots whose gap was larger cannot overlap after one step's travel and are
             skipped (pass ``inf`` to visit all).
@@ -357,13 +360,21 @@ def separate_overlaps(
     moved = False
     total = np.zeros(circ.shape[0])
     tol = 0.05 * slop
+    e_count = circ.shape[0]
+    touched[:, :] = False
+    n_work = np.zeros(2, dtype=np.int64)
     for it in range(iterations):
         any_move = False
         prev = it % 2
         cur = 1 - prev
-        touched[:, cur] = False
-        for i in range(circ.shape[0]):
-            if seg_start[i + 1] > seg_start[i] or (it > 0 and not touched[i, prev]):
+        for q in range(n_work[cur]):
+            touched[work[cur, q], cur] = False
+        n_work[cur] = 0
+        if it > 0:
+            work[prev, : n_work[prev]].sort()
+        for step in range(e_count if it == 0 else n_work[prev]):
+            i = step if it == 0 else work[prev, step]
+            if seg_start[i + 1] > seg_start[i]:
                 continue
             if it == 0 and i < n_robots and gap[i] > far:
                 continue
@@ -415,7 +426,10 @@ def separate_overlaps(
                     moved = True
                     if push > tol:
                         any_move = True
-                        touched[i, cur] = True
+                        if not touched[i, cur]:
+                            touched[i, cur] = True
+                            work[cur, n_work[cur]] = i
+                            n_work[cur] += 1
             circ[i, 0] = px
             circ[i, 1] = py
             if i >= n_robots:
@@ -475,8 +489,14 @@ def separate_overlaps(
                 moved = True
                 if push > tol:
                     any_move = True
-                    touched[i, cur] = True
-                    touched[j, cur] = True
+                    if not touched[i, cur]:
+                        touched[i, cur] = True
+                        work[cur, n_work[cur]] = i
+                        n_work[cur] += 1
+                    if not touched[j, cur]:
+                        touched[j, cur] = True
+                        work[cur, n_work[cur]] = j
+                        n_work[cur] += 1
         if not any_move:
             break
     return total.max() if moved else 0.0

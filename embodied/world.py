@@ -190,6 +190,7 @@ class World:
         self._slop = self.physics.space.collision_slop
         self._sep_iters = 64
         self._touched = np.zeros((len(self._inv_mass), 2), dtype=np.bool_)
+        self._work = np.zeros((2, len(self._inv_mass)), dtype=np.int64)
         self.floor = Floor(arena)
 
         self.sensors = Sensors(cfg, n, self.streams["sensor_variation"])
@@ -419,6 +420,7 @@ class World:
             self._slop,
             self._sep_iters,
             self._touched,
+            self._work,
             self.sensors.gap,
             self._far,
         )
