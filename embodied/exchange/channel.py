@@ -99,6 +99,76 @@ def _cap_per_receiver(pairs, n, counts, cap, priority, keep):  # pragma: no cove
             keep[idx[ranks[q]]] = False
 
 
+@nb.njit(cache=True)
+def _near_pairs(
+    own_grid,
+    pos,
+    xy,
+    meta,
+    start,
+    items,
+    scratch,
+    senders,
+    radius,
+    n_robots,
+    pairs,
+    dist,
+    use_los,
+    occluders,
+    robots_block,
+    dynamic,
+    los,
+):  # pragma: no cover
+    """Stage 1 of a delivery: (sender, robot) pairs within range, and line of sight.
+
+    One compiled call for what were three (grid, neighbour search, line of sight): at
+    20 to 100 robots each call's fixed cost was a fair part of the exchange step.
+    Returns the pair count, or -1 - needed if ``pairs`` is too small.
+    """
+    if own_grid:
+        build_point_grid(pos, meta, start, items, scratch)
+    n = neighbours_within(xy, meta, start, items, senders, radius, n_robots, pairs, dist, 0.0)
+    if n > 0 and use_los:
+        line_of_sight(pairs, n, pos, occluders, robots_block, dynamic, los)
+    return n
+
+
+@nb.njit(cache=True)
+def _kept_pairs(
+    pairs,
+    dist,
+    n,
+    listening,
+    heading,
+    pos,
+    cone,
+    los,
+    use_los,
+    loss,
+    u_loss,
+    keep,
+    out_pairs,
+    out_dist,
+    counts,
+):  # pragma: no cover
+    """Stage 2: drop pairs that fail the filters; returns (kept, most heard by one robot)."""
+    _filter(pairs, dist, n, listening, heading, pos, cone, los, use_los, loss, u_loss, keep)
+    m = _compact(pairs, dist, n, keep, out_pairs, out_dist)
+    worst = _count_per_receiver(out_pairs, m, counts.shape[0], counts) if m else 0
+    return m, worst
+
+
+@nb.njit(cache=True)
+def _capped_pairs(
+    pairs, dist, m, counts, cap, priority, keep, out_pairs, out_dist
+):  # pragma: no cover
+    """Stage 3 (only when a robot hears more than ``cap``): keep a random ``cap`` each."""
+    _cap_per_receiver(out_pairs, m, counts, cap, priority, keep)
+    pairs[:m] = out_pairs[:m]
+    dist[:m] = out_dist[:m]
+    return _compact(pairs, dist, m, keep, out_pairs, out_dist)
+
+
 class Channel:
     """Message delivery over simulated IR for one world.
 
@@ -129,6 +199,8 @@ class Channel:
             self._start = np.zeros(int(self._meta[3] * self._meta[4]) + 1, dtype=np.int64)
             self._items = np.zeros(n, dtype=np.int64)
             self._scratch = np.zeros(n, dtype=np.int64)
+        else:
+            self._scratch = np.zeros(0, dtype=np.int64)
 
     def _grow(self, need: int) -> None:
         cap = max(need, 2 * self._pairs.shape[0])
@@ -164,26 +236,36 @@ class Channel:
         sc = self.scene
         cfg = self.cfg
         if self._own_grid:
-            build_point_grid(pos, self._meta, self._start, self._items, self._scratch)
-            xy, meta, start, items, margin = pos, self._meta, self._start, self._items, 0.0
+            xy, meta, start, items = pos, self._meta, self._start, self._items
         else:
             xy, meta, start, items = sc.dyn_circ[:, 0:2], sc.dyn_meta, sc.dyn_start, sc.dyn_items
-            margin = 0.0
         while True:
-            n = neighbours_within(
-                xy, meta, start, items, senders, cfg.range, self.n, self._pairs, self._dist, margin
+            n = _near_pairs(
+                self._own_grid,
+                pos,
+                xy,
+                meta,
+                start,
+                items,
+                self._scratch,
+                senders,
+                cfg.range,
+                self.n,
+                self._pairs,
+                self._dist,
+                cfg.line_of_sight,
+                sc.occluders,
+                cfg.robots_block,
+                sc.dynamic,
+                self._los,
             )
             if n >= 0:
                 break
             self._grow(-1 - n)
         if n == 0:
             return 0
-        if cfg.line_of_sight:
-            line_of_sight(
-                self._pairs, n, pos, sc.occluders, cfg.robots_block, sc.dynamic, self._los
-            )
         u_loss = rng.random(n) if cfg.loss > 0 else self._dist
-        m = _filter(
+        m, worst = _kept_pairs(
             self._pairs,
             self._dist,
             n,
@@ -196,12 +278,21 @@ class Channel:
             cfg.loss,
             u_loss,
             self._keep,
+            self.pairs,
+            self.dist,
+            self._counts,
         )
-        m = _compact(self._pairs, self._dist, n, self._keep, self.pairs, self.dist)
-        if m and _count_per_receiver(self.pairs, m, self.n, self._counts) > cfg.max_heard:
+        if worst > cfg.max_heard:
             priority = rng.random(m)
-            _cap_per_receiver(self.pairs, m, self._counts, cfg.max_heard, priority, self._keep)
-            self._pairs[:m] = self.pairs[:m]
-            self._dist[:m] = self.dist[:m]
-            m = _compact(self._pairs, self._dist, m, self._keep, self.pairs, self.dist)
+            m = _capped_pairs(
+                self._pairs,
+                self._dist,
+                m,
+                self._counts,
+                cfg.max_heard,
+                priority,
+                self._keep,
+                self.pairs,
+                self.dist,
+            )
         return m

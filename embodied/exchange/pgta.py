@@ -167,8 +167,10 @@ class PGTA(Protocol):
     def __init__(self, world: World) -> None:
         super().__init__(world)
         n = world.n
-        self._u_send = np.zeros(n)
-        self._u_locus = np.zeros(n)
+        # one draw fills both rows (the same numbers as two draws in this order)
+        self._u = np.zeros((2, n))
+        self._u_send = self._u[0]
+        self._u_locus = self._u[1]
         self._senders = np.zeros(n, dtype=np.int64)
         self._locus_of = np.zeros(n, dtype=np.int64)
         self._value_of = np.zeros(n)
@@ -185,8 +187,7 @@ class PGTA(Protocol):
             world.sent[:] = 0
             world.count_step(0, 0, 0)
             return
-        rng.random(out=self._u_send)
-        rng.random(out=self._u_locus)
+        rng.random(out=self._u)
         ns = choose_senders(
             world.alive,
             world.performance,
