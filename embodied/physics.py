@@ -243,10 +243,8 @@ class Physics:
 
         Must follow :meth:`read` (it writes back the other bodies' velocities read there).
         """
-        _pack_drive(self._vel, self.control_rows, cs, v, w)
+        _pack_drive(self._vel, self.control_rows, cs, v, w, self._pending, self._pos_all, self._pv)
         if self._pending:
-            self._pv[:, 0:2] = self._pos_all
-            self._pv[:, 2:5] = self._vel
             pb.set_space_bodies(self.space, _WRITE_BOTH, self._out_pv)
             self._pending = False
         else:
@@ -320,12 +318,19 @@ def _unpack(
 
 
 @nb.njit(cache=True)
-def _pack_drive(vel_all, control_rows, cs, v, w):  # pragma: no cover
+def _pack_drive(vel_all, control_rows, cs, v, w, with_pos, pos_all, pv):  # pragma: no cover
     for i in range(control_rows.shape[0]):
         r = control_rows[i]
         vel_all[r, 0] = v[i] * cs[i, 0]
         vel_all[r, 1] = v[i] * cs[i, 1]
         vel_all[r, 2] = w[i]
+    if with_pos:
+        for r in range(pv.shape[0]):
+            pv[r, 0] = pos_all[r, 0]
+            pv[r, 1] = pos_all[r, 1]
+            pv[r, 2] = vel_all[r, 0]
+            pv[r, 3] = vel_all[r, 1]
+            pv[r, 4] = vel_all[r, 2]
 
 
 @nb.njit(cache=True)

@@ -384,7 +384,6 @@ class World:
 
     def _decide(self) -> None:
         self.controller.act(self.genome, self.inputs, self.ctrl_state, self.commands)
-        self.commands *= self.alive[:, None]
 
     def _actuate(self) -> None:
         sd = self.cfg.motors.noise_sd
@@ -393,6 +392,7 @@ class World:
         robot = self.cfg.robot
         _drive_speeds(
             self.commands,
+            self.alive,
             self._wheel_noise,
             sd,
             robot.max_speed,
@@ -591,9 +591,14 @@ class World:
 
 
 @nb.njit(cache=True)
-def _drive_speeds(commands, noise, sd, top, wheel_base, wheels, v, w):  # pragma: no cover
-    """Noisy wheel speeds (fraction of top speed) and the body's v (m/s), w (rad/s)."""
+def _drive_speeds(commands, alive, noise, sd, top, wheel_base, wheels, v, w):  # pragma: no cover
+    """Noisy wheel speeds (fraction of top speed) and the body's v (m/s), w (rad/s); the
+    commands of robots that are not alive are zeroed first (multiplied by 0, as numpy's
+    ``commands *= alive`` did)."""
     for i in range(commands.shape[0]):
+        if not alive[i]:
+            commands[i, 0] *= 0.0
+            commands[i, 1] *= 0.0
         left = commands[i, 0] * (1.0 + sd * noise[i, 0])
         right = commands[i, 1] * (1.0 + sd * noise[i, 1])
         wheels[i, 0] = left
