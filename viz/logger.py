@@ -54,13 +54,23 @@ _ANCHORS = np.array(
 GREY = np.array([120, 120, 120, 255], dtype=np.uint8)
 
 
-def colormap(values: np.ndarray) -> np.ndarray:
-    """(N,) values in [0, 1] to (N, 4) uint8 RGBA along a viridis-like ramp."""
-    v = np.clip(np.nan_to_num(values), 0.0, 1.0) * (len(_ANCHORS) - 1)
+def _ramp(levels: int = 256) -> np.ndarray:
+    v = np.linspace(0.0, 1.0, levels) * (len(_ANCHORS) - 1)
     i = np.minimum(v.astype(int), len(_ANCHORS) - 2)
     w = (v - i)[:, None]
     rgb = (1 - w) * _ANCHORS[i] + w * _ANCHORS[i + 1]
-    return np.column_stack([rgb, np.full(len(v), 255)]).astype(np.uint8)
+    return np.column_stack([rgb, np.full(levels, 255)]).round().astype(np.uint8)
+
+
+_RAMP = _ramp()
+
+
+def colormap(values: np.ndarray) -> np.ndarray:
+    """(N,) values in [0, 1] to (N, 4) uint8 RGBA along a viridis-like ramp of 256 steps
+    (a table lookup: interpolating per frame was most of the logger's cost at 20 robots);
+    NaN maps to 0, values outside [0, 1] to the ends."""
+    x = np.asarray(values, dtype=np.float64) * (len(_RAMP) - 1) + 0.5
+    return _RAMP[np.fmin(np.fmax(x, 0.0), len(_RAMP) - 1).astype(np.intp)]
 
 
 def lineage_colors(founders: np.ndarray) -> np.ndarray:
