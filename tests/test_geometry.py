@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from embodied import Arena, Box, Cylinder, MovableBox, MovableCylinder, Wall
 from embodied.geometry import (
+    build_neighbour_list,
     build_point_grid,
     grid_meta,
     neighbours_within,
@@ -128,6 +129,34 @@ def test_grid_neighbours_equal_brute_force(seed, m, radius):
     d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
     expect = {(i, j) for i in range(m) for j in range(m) if i != j and d[i, j] <= radius}
     assert got == expect
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 300), st.floats(0.0, 0.2))
+def test_neighbour_lists_equal_brute_force(seed, m, reach):
+    rng = np.random.default_rng(seed)
+    circ = np.column_stack([rng.uniform(0, 2.0, (m, 2)), rng.uniform(0.01, 0.06, m)])
+    meta = grid_meta((0, 0), (2, 2), reach + 2 * circ[:, 2].max())
+    start = np.zeros(int(meta[3] * meta[4]) + 1, dtype=np.int64)
+    items = np.zeros(m, dtype=np.int64)
+    build_point_grid(circ[:, 0:2], meta, start, items, np.zeros(m, dtype=np.int64))
+    nstart = np.zeros(m + 1, dtype=np.int64)
+    counts = np.zeros(m, dtype=np.int64)
+    nbr = np.zeros(2, dtype=np.int64)
+    pairs = np.zeros((2, 2), dtype=np.int64)
+    total = build_neighbour_list(circ, meta, start, items, reach, nstart, nbr, counts, pairs)
+    if total < 0:
+        nbr = np.zeros(-1 - total, dtype=np.int64)
+        pairs = np.zeros((nbr.size // 2 + 1, 2), dtype=np.int64)
+        total = build_neighbour_list(circ, meta, start, items, reach, nstart, nbr, counts, pairs)
+    d = np.hypot(*(circ[:, None, 0:2] - circ[None, :, 0:2]).transpose(2, 0, 1))
+    near = d <= reach + circ[:, 2][:, None] + circ[:, 2][None, :]
+    np.fill_diagonal(near, False)
+    assert total == near.sum()
+    for i in range(m):
+        got = nbr[nstart[i] : nstart[i + 1]]
+        assert len(got) == len(set(got.tolist()))
+        assert set(got.tolist()) == set(np.nonzero(near[i])[0].tolist())
 
 
 def test_grid_reports_buffer_too_small():
