@@ -297,30 +297,20 @@ def build_neighbour_list(
                 xi = circ[i, 0]
                 yi = circ[i, 1]
                 ri = reach + circ[i, 2]
-                for b in range(a + 1, hi0):
-                    j = items[b]
-                    dx = circ[j, 0] - xi
-                    dy = circ[j, 1] - yi
-                    rr = ri + circ[j, 2]
-                    if dx * dx + dy * dy <= rr * rr:
-                        if m < cap:
-                            pairs[m, 0] = i
-                            pairs[m, 1] = j
-                        m += 1
-                        counts[i] += 1
-                        counts[j] += 1
-                for b in range(lo1, hi1):
-                    j = items[b]
-                    dx = circ[j, 0] - xi
-                    dy = circ[j, 1] - yi
-                    rr = ri + circ[j, 2]
-                    if dx * dx + dy * dy <= rr * rr:
-                        if m < cap:
-                            pairs[m, 0] = i
-                            pairs[m, 1] = j
-                        m += 1
-                        counts[i] += 1
-                        counts[j] += 1
+                for run in range(2):
+                    b0, b1 = (a + 1, hi0) if run == 0 else (lo1, hi1)
+                    for b in range(b0, b1):
+                        j = items[b]
+                        dx = circ[j, 0] - xi
+                        dy = circ[j, 1] - yi
+                        rr = ri + circ[j, 2]
+                        if dx * dx + dy * dy <= rr * rr:
+                            if m < cap:
+                                pairs[m, 0] = i
+                                pairs[m, 1] = j
+                            m += 1
+                            counts[i] += 1
+                            counts[j] += 1
     total = 2 * m
     if total > out_nbr.shape[0]:
         return -1 - total
