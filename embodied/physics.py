@@ -18,7 +18,10 @@ switched off (``collision_bias = 1``), and after every step :func:`separate_over
 projects robots and objects apart down to the collision slop. The slop left in place
 keeps pymunk's contacts alive, so pushing still goes through its solver.
 
-All reads and writes of body state go through ``pymunk.batch`` in one call each.
+All reads and writes of body state go through ``pymunk.batch``: one read of the stepped
+space, one write of the control bodies' velocities (they sit in a second space that is
+never stepped, see :class:`Physics`) and, after an overlap correction, one write of
+positions.
 """
 
 from __future__ import annotations
@@ -48,7 +51,6 @@ _READ = (
 )
 _WRITE = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 _WRITE_POS = pb.BodyFields.POSITION
-_WRITE_BOTH = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 
 
 def _layout_columns() -> tuple[int, int, int, int]:
@@ -85,6 +87,11 @@ class Physics:
         space.collision_bias = 1.0
         space.iterations = 10
         self.space = space
+        # control bodies live in a space of their own that is never stepped: the joints
+        # only read their velocities (anchors at the centre make their positions
+        # irrelevant), and keeping them out of the stepped space halves the bodies that
+        # every step integrates and every batch read and write visits
+        self.controls = pymunk.Space()
         self._add_walls(arena)
         self.robot_bodies: list[pymunk.Body] = []
         self.control_bodies: list[pymunk.Body] = []
@@ -105,7 +112,8 @@ class Physics:
             gear = pymunk.GearJoint(control, body, 0.0, 1.0)
             gear.max_bias = 0.0
             gear.max_force = robot.max_torque
-            space.add(body, shape, control, pivot, gear)
+            space.add(body, shape, pivot, gear)
+            self.controls.add(control)
             self.robot_bodies.append(body)
             self.control_bodies.append(control)
         self.object_bodies: list[pymunk.Body] = []
@@ -170,24 +178,25 @@ class Physics:
         return body
 
     def _map_rows(self) -> None:
-        """Rows of the batch buffers that hold each robot, control body and object."""
-        self._buf.clear()
-        pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, self._buf)
-        ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp)
-        row = {int(v): i for i, v in enumerate(ids)}
-        self.n_rows = len(ids)
+        """Rows of the batch buffers that hold each robot, object and control body."""
+        row = self._rows_of(self.space)
+        self.n_rows = len(row)
         self.robot_rows = np.array([row[b.id] for b in self.robot_bodies], dtype=np.intp)
-        self.control_rows = np.array([row[b.id] for b in self.control_bodies], dtype=np.intp)
         self.object_rows = np.array([row[b.id] for b in self.object_bodies], dtype=np.intp)
-        self._vel = np.zeros((self.n_rows, 3))
-        self._out.set_float_buf(self._vel)
+        crow = self._rows_of(self.controls)
+        self.control_rows = np.array([crow[b.id] for b in self.control_bodies], dtype=np.intp)
+        self._ctl_vel = np.zeros((len(crow), 3))
+        self._out.set_float_buf(self._ctl_vel)
         self._pos_all = np.zeros((self.n_rows, 2))
         self._out_pos = pb.Buffer()
         self._out_pos.set_float_buf(self._pos_all)
-        self._pv = np.zeros((self.n_rows, 5))
-        self._out_pv = pb.Buffer()
-        self._out_pv.set_float_buf(self._pv)
         self._pending = False
+
+    def _rows_of(self, space: pymunk.Space) -> dict[int, int]:
+        self._buf.clear()
+        pb.get_space_bodies(space, pb.BodyFields.BODY_ID, self._buf)
+        ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp)
+        return {int(v): i for i, v in enumerate(ids)}
 
     # ------------------------------------------------------------------ per step
 
@@ -215,16 +224,14 @@ class Physics:
             angvel,
             obj_pos,
             obj_angle,
-            self._vel,
             self._pos_all,
         )
 
     def move(self, pos: np.ndarray, obj_pos: np.ndarray) -> None:
         """Set robot and object positions (after :func:`separate_overlaps`).
 
-        The write is deferred to the next :meth:`drive`, which sends positions and
-        velocities in one batch call; :meth:`flush` sends it now (before a checkpoint).
-        Must follow :meth:`read` (other bodies keep the positions read there).
+        The write is deferred to the next :meth:`drive`; :meth:`flush` sends it now
+        (before a checkpoint). Must follow :meth:`read`.
         """
         self._pos_all[self.robot_rows] = pos
         if self.n_objects:
@@ -239,16 +246,10 @@ class Physics:
 
     def drive(self, cs: np.ndarray, v: np.ndarray, w: np.ndarray) -> None:
         """Set every control body's velocity: forward speed v (m/s) and turn rate w (rad/s)
-        along the headings whose cos and sin are ``cs`` (N, 2).
-
-        Must follow :meth:`read` (it writes back the other bodies' velocities read there).
-        """
-        _pack_drive(self._vel, self.control_rows, cs, v, w, self._pending, self._pos_all, self._pv)
-        if self._pending:
-            pb.set_space_bodies(self.space, _WRITE_BOTH, self._out_pv)
-            self._pending = False
-        else:
-            pb.set_space_bodies(self.space, _WRITE, self._out)
+        along the headings whose cos and sin are ``cs`` (N, 2); send deferred positions."""
+        _pack_drive(self._ctl_vel, self.control_rows, cs, v, w)
+        pb.set_space_bodies(self.controls, _WRITE, self._out)
+        self.flush()
 
     def step(self, dt: float, substeps: int) -> None:
         h = dt / substeps
@@ -269,6 +270,8 @@ class Physics:
         """Replace the space by one restored from :meth:`dumps`."""
         space, robots, controls, objects = pickle.loads(data)
         self.space = space
+        self.controls = pymunk.Space()
+        self.controls.add(*controls)
         self.robot_bodies = robots
         self.control_bodies = controls
         self.object_bodies = objects
@@ -282,18 +285,7 @@ class Physics:
 
 @nb.njit(cache=True)
 def _unpack(
-    rec,
-    cols,
-    robot_rows,
-    object_rows,
-    pos,
-    heading,
-    vel,
-    angvel,
-    obj_pos,
-    obj_angle,
-    vel_all,
-    pos_all,
+    rec, cols, robot_rows, object_rows, pos, heading, vel, angvel, obj_pos, obj_angle, pos_all
 ):  # pragma: no cover
     ca, cp, cv, cw = cols[0], cols[1], cols[2], cols[3]
     for i in range(robot_rows.shape[0]):
@@ -310,27 +302,17 @@ def _unpack(
         obj_pos[i, 1] = rec[r, cp + 1]
         obj_angle[i] = rec[r, ca]
     for r in range(rec.shape[0]):
-        vel_all[r, 0] = rec[r, cv]
-        vel_all[r, 1] = rec[r, cv + 1]
-        vel_all[r, 2] = rec[r, cw]
         pos_all[r, 0] = rec[r, cp]
         pos_all[r, 1] = rec[r, cp + 1]
 
 
 @nb.njit(cache=True)
-def _pack_drive(vel_all, control_rows, cs, v, w, with_pos, pos_all, pv):  # pragma: no cover
+def _pack_drive(ctl_vel, control_rows, cs, v, w):  # pragma: no cover
     for i in range(control_rows.shape[0]):
         r = control_rows[i]
-        vel_all[r, 0] = v[i] * cs[i, 0]
-        vel_all[r, 1] = v[i] * cs[i, 1]
-        vel_all[r, 2] = w[i]
-    if with_pos:
-        for r in range(pv.shape[0]):
-            pv[r, 0] = pos_all[r, 0]
-            pv[r, 1] = pos_all[r, 1]
-            pv[r, 2] = vel_all[r, 0]
-            pv[r, 3] = vel_all[r, 1]
-            pv[r, 4] = vel_all[r, 2]
+        ctl_vel[r, 0] = v[i] * cs[i, 0]
+        ctl_vel[r, 1] = v[i] * cs[i, 1]
+        ctl_vel[r, 2] = w[i]
 
 
 @nb.njit(cache=True)
