@@ -9,9 +9,12 @@ For each robot count, in a fresh process (so peak memory is that count's own):
 
 * ``steps_per_s``: median over repetitions of whole ``World.step`` calls;
 * ``physics_share``: the part of that time spent in ``space.step`` (timed inside the
-  same run), and ``floor_ratio`` = full step / ``space.step``;
+  same run);
 * ``pymunk_alone``: steps/s of pymunk stepping the same bodies and joints with commands
-  written through ``pymunk.batch`` and nothing else (the issue's physics floor);
+  written through ``pymunk.batch`` and nothing else (the physics floor of our layout),
+  and ``floor_ratio`` = full step / pymunk alone, the median of interleaved pairs;
+* ``issue_floor``: the same floor built as issue 6 describes it, with the control bodies
+  in the stepped space (up to 1,000 robots), and ``issue_floor_ratio``;
 * ``rss_mb``: peak resident memory; ``rerun_slowdown``: extra time with rerun logging.
 
 Usage::
@@ -102,7 +105,10 @@ def measure(n: int, reps: int, steps: int, rerun: bool) -> dict:
 
     for _ in range(max(5, steps // 10)):
         world.step()
-    full, alone, shares = [], [], []
+    # the issue-layout floor is a second space (about 7 MB at 1,000 robots, counted in
+    # rss_mb); its ratio target is at 1,000 robots, so larger counts skip it
+    issue_floor = _IssueFloor(world) if n <= 1000 else None
+    full, alone, shares, issue = [], [], [], []
     for _ in range(reps):
         phys.space.step = timed_step  # type: ignore[method-assign]
         spent[0] = 0.0
@@ -114,7 +120,10 @@ def measure(n: int, reps: int, steps: int, rerun: bool) -> dict:
         full.append(el / steps)
         shares.append(spent[0] / el)
         alone.append(_pymunk_alone(world, steps))
+        if issue_floor is not None:
+            issue.append(issue_floor.time(steps))
     ratios = [f / a for f, a in zip(full, alone, strict=True)]
+    issue_ratios = [f / a for f, a in zip(full, issue, strict=False)]
     out = {
         "robots": n,
         "steps_per_s": 1.0 / statistics.median(full),
@@ -123,6 +132,8 @@ def measure(n: int, reps: int, steps: int, rerun: bool) -> dict:
         "floor_ratio": statistics.median(ratios),
         "physics_share": statistics.median(shares),
         "pymunk_alone_steps_per_s": 1.0 / statistics.median(alone),
+        "issue_floor_ratio": statistics.median(issue_ratios) if issue else None,
+        "issue_floor_steps_per_s": 1.0 / statistics.median(issue) if issue else None,
         "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
     if rerun:
@@ -166,6 +177,61 @@ def _pymunk_alone(world, steps: int) -> float:
     el = (time.perf_counter() - t) / steps
     world._after_physics()
     return el
+
+
+class _IssueFloor:
+    """Issue 6's physics floor built as the issue describes it, for comparison.
+
+    The same robots, walls and joints, but each kinematic control body in the stepped
+    space (as pymunk's tank example has it) and every body's velocity written in one
+    batch call per step. ``pymunk_alone`` above is the floor of our own layout, where the
+    control bodies sit in an unstepped space of their own.
+    """
+
+    def __init__(self, world) -> None:
+        import numpy as np
+        import pymunk.batch as pb
+
+        from embodied.physics import Physics
+
+        ph = Physics(world.arena, world.cfg.robot, world.pos, world.heading)
+        ph.controls.remove(*ph.control_bodies)
+        ph.space.add(*ph.control_bodies)
+        self.space, self.pb, self.np = ph.space, pb, np
+        self.buf = pb.Buffer()
+        pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, self.buf)
+        ids = np.frombuffer(self.buf.int_buf(), dtype=np.uintp)
+        row = {int(v): i for i, v in enumerate(ids)}
+        self.control = np.array([row[b.id] for b in ph.control_bodies], dtype=np.intp)
+        self.robot = np.array([row[b.id] for b in ph.robot_bodies], dtype=np.intp)
+        self.vel = np.zeros((len(ids), 3))
+        self.out = pb.Buffer()
+        self.out.set_float_buf(self.vel)
+        self.read = pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+        self.write = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+        self.n, self.dt = world.n, world.dt
+        self.top, self.base = world.cfg.robot.max_speed, world.cfg.robot.wheel_base
+
+    def time(self, steps: int) -> float:
+        """Seconds per step: batch read, commands to every body, batch write, space.step."""
+        np, pb = self.np, self.pb
+        rng = np.random.default_rng(0)
+        vl = rng.uniform(-1, 1, (steps, self.n)) * self.top
+        vr = rng.uniform(-1, 1, (steps, self.n)) * self.top
+        v, w = 0.5 * (vl + vr), (vr - vl) / self.base
+        t = time.perf_counter()
+        for k in range(steps):
+            self.buf.clear()
+            pb.get_space_bodies(self.space, self.read, self.buf)
+            rec = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, 4)
+            self.vel[:] = rec[:, 1:4]
+            a = rec[self.robot, 0]
+            self.vel[self.control, 0] = v[k] * np.cos(a)
+            self.vel[self.control, 1] = v[k] * np.sin(a)
+            self.vel[self.control, 2] = w[k]
+            pb.set_space_bodies(self.space, self.write, self.out)
+            self.space.step(self.dt)
+        return (time.perf_counter() - t) / steps
 
 
 def startup(n: int = 100) -> float:
@@ -269,6 +335,11 @@ def _fmt_row(r: dict) -> str:
         f"floor ratio {r['floor_ratio']:.2f} (space.step {100 * r['physics_share']:.0f} %)  "
         f"pymunk alone {r['pymunk_alone_steps_per_s']:>8,.0f} steps/s  rss {r['rss_mb']:.0f} MB"
     )
+    if r.get("issue_floor_ratio") is not None:
+        s += (
+            f"  issue-layout floor {r['issue_floor_steps_per_s']:,.0f} steps/s"
+            f" (ratio {r['issue_floor_ratio']:.2f})"
+        )
     if "rerun_slowdown" in r:
         s += f"  rerun +{100 * r['rerun_slowdown']:.0f} %"
     return s
