@@ -259,8 +259,9 @@ def build_neighbour_list(
     once (a half stencil of cells) and listed for both members: the neighbours of circle
     i are ``out_nbr[out_start[i]:out_start[i + 1]]``.
 
-    The half stencil of a cell is two runs of consecutive items (the rest of its own row
-    pair, then three cells of the row above), scanned as two loops rather than five:
+    The half stencil of a cell is two runs of consecutive items (the rest of its own cell
+    and the next cell in its row, then three cells of the row above), scanned as two loops
+    rather than five:
     cells hold about one robot each, so the step's cost was in loop exits the CPU cannot
     predict (measured 120 -> about 40 us at 1,000 robots, same output).
 

@@ -334,7 +334,7 @@ def separate_overlaps(
         touched: (E, 2) bool scratch (bodies moved in the previous / current pass).
         work: (2, E) int scratch, the same sets as lists: later passes visit only the
             bodies listed (in index order) instead of scanning all E for flags; crowds take
-            20 to 30 passes (measured at 1,000 robots), so the scans cost more than the pushes.
+            20 to 64 passes (measured at 1,000 robots), few bodies each.
         gap: (N,) each robot's gap to the nearest surface when it sensed, this step.
         far: robots whose gap was larger cannot overlap after one step's travel and are
             skipped (pass ``inf`` to visit all).

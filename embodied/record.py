@@ -479,6 +479,9 @@ def _rewrite_genomes(path: Path, keep: int, new: dict[str, np.ndarray] | None = 
                         dst.write(np.ascontiguousarray(new[name], dtype=dtype).tobytes())
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     finally:
         if old is not None:
             old.close()

@@ -255,11 +255,10 @@ class Sensors:
         self._d_items = np.zeros(8 * n + 16, dtype=np.int64)
         # one buffer for the step's sensor noise, drawn in one call in the order IR,
         # light, ground (the same numbers as three draws in that order)
-        cs = cfg.sensors
         sizes = (
-            n * self.n_ir if cs.ir.noise_sd > 0 else 0,
-            n * self.n_light if cs.light.noise_sd > 0 else 0,
-            n if cs.ground.noise_sd > 0 else 0,
+            n * self.n_ir if ir.noise_sd > 0 else 0,
+            n * self.n_light if lc.noise_sd > 0 else 0,
+            n if cfg.sensors.ground.noise_sd > 0 else 0,
         )
         self._noise = np.zeros(sum(sizes))
         a, b = sizes[0], sizes[0] + sizes[1]

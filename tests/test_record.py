@@ -75,6 +75,7 @@ def test_keep_cuts_back_to_a_prefix_and_refuses_a_short_file(tmp_path):
         _rewrite_genomes(path, 4)
     with np.load(path) as g:
         assert g["steps"].tolist() == [0, 1, 2], "a refused rewrite must leave the file"
+    assert not path.with_name("genomes.tmp.npz").exists()
 
 
 def test_writing_a_snapshot_holds_one_snapshot_not_all(tmp_path, monkeypatch):
