@@ -315,6 +315,15 @@ def _pack_drive(ctl_vel, control_rows, cs, v, w):  # pragma: no cover
         ctl_vel[r, 2] = w[i]
 
 
+@nb.njit(cache=True, inline="always")
+def _mark(touched, work, n_work, cur, i):  # pragma: no cover
+    """Put body i in the current pass's moved set (flag and list) once."""
+    if not touched[i, cur]:
+        touched[i, cur] = True
+        work[cur, n_work[cur]] = i
+        n_work[cur] += 1
+
+
 @nb.njit(cache=True)
 def separate_overlaps(
     n_robots, n_boundary, static, dynamic, inv_mass, slop, iterations, touched, work, gap, far
@@ -413,10 +422,7 @@ def separate_overlaps(
                     moved = True
                     if push > tol:
                         any_move = True
-                        if not touched[i, cur]:
-                            touched[i, cur] = True
-                            work[cur, n_work[cur]] = i
-                            n_work[cur] += 1
+                        _mark(touched, work, n_work, cur, i)
             circ[i, 0] = px
             circ[i, 1] = py
             if i >= n_robots:
@@ -476,14 +482,8 @@ def separate_overlaps(
                 moved = True
                 if push > tol:
                     any_move = True
-                    if not touched[i, cur]:
-                        touched[i, cur] = True
-                        work[cur, n_work[cur]] = i
-                        n_work[cur] += 1
-                    if not touched[j, cur]:
-                        touched[j, cur] = True
-                        work[cur, n_work[cur]] = j
-                        n_work[cur] += 1
+                    _mark(touched, work, n_work, cur, i)
+                    _mark(touched, work, n_work, cur, j)
         if not any_move:
             break
     return total.max() if moved else 0.0
