@@ -26,7 +26,7 @@ from embodied.config import ConfigError
 __all__ = ["FORMAT", "MAGIC", "CheckpointError", "load_checkpoint", "save_checkpoint"]
 
 MAGIC = b"EMBODIED-CHECKPOINT\n"
-FORMAT = 2  # 2: genome snapshots live in genomes.npz only, not in the checkpoint
+FORMAT = 3  # 2: genome snapshots in genomes.npz only; 3: unused noise rows in the state
 
 
 class CheckpointError(ConfigError):

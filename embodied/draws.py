@@ -13,9 +13,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["NUMBA_FROM", "fill_standard_normal"]
+__all__ = ["BLOCK", "NUMBA_FROM", "NormalBlocks", "fill_standard_normal"]
 
 NUMBA_FROM = 3000
+BLOCK = 8192
 
 
 @nb.njit(cache=True)
@@ -30,3 +31,35 @@ def fill_standard_normal(rng: np.random.Generator, out: np.ndarray) -> None:
         _fill(rng, out.reshape(-1))
     elif out.size:
         rng.standard_normal(out=out)
+
+
+class NormalBlocks:
+    """``size`` standard normals per step from one generator, drawn ``k`` steps at a time.
+
+    ``k`` is 1 when a step already needs :data:`NUMBA_FROM` numbers, else enough steps for
+    :data:`BLOCK` numbers (at most 64): the numba call's fixed cost is then shared by k
+    steps (at 100 robots' 1,100 sensor-noise numbers: 13.2 -> about 6 us a step). The unused
+    rows are part of the run's state (:meth:`state`), because the generator has already
+    moved past them.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.k = 1 if size == 0 or size >= NUMBA_FROM else min(64, -(-BLOCK // size))
+        self.block = np.zeros((self.k, size))
+        self.next_row = self.k
+
+    def next(self, rng: np.random.Generator, out: np.ndarray) -> None:
+        """Copy this step's numbers into ``out`` (``size`` elements, C-contiguous)."""
+        if self.next_row == self.k:
+            fill_standard_normal(rng, self.block)
+            self.next_row = 0
+        out.reshape(-1)[:] = self.block[self.next_row]
+        self.next_row += 1
+
+    def state(self) -> tuple[np.ndarray, int]:
+        return self.block.copy(), self.next_row
+
+    def set_state(self, state: tuple[np.ndarray, int]) -> None:
+        block, row = state
+        self.block[...] = block
+        self.next_row = int(row)

@@ -36,7 +36,7 @@ import numba as nb
 import numpy as np
 
 from embodied.config import Config, ConfigError
-from embodied.draws import fill_standard_normal
+from embodied.draws import NormalBlocks
 from embodied.raycast import Scene, cast_ir_rays, collect_candidates, light_readings, table_ir
 
 __all__ = [
@@ -267,6 +267,7 @@ class Sensors:
             self._noise[a:b].reshape(n, self.n_light) if b > a else np.zeros((n, self.n_light))
         )
         self._ground_noise = self._noise[b:] if sizes[2] else np.zeros(n)
+        self.noise_blocks = NormalBlocks(self._noise.size)
 
     def set_lights(self, lights: np.ndarray) -> None:
         """Rows of (x, y, intensity)."""
@@ -360,7 +361,8 @@ class Sensors:
                     self.enki_alpha,
                     self.ir_raw,
                 )
-        fill_standard_normal(rng, self._noise)
+        if self._noise.size:
+            self.noise_blocks.next(rng, self._noise)
         if self.n_ir:
             apply_noise(
                 self.ir_raw, self.ir_gain, self.ir_offset, self._ir_noise, cfg.ir.noise_sd, ir_out

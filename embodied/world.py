@@ -48,7 +48,7 @@ import numpy as np
 from embodied.arena import Arena, Box, Cylinder, Wall, boundary_ccw
 from embodied.config import Config, ConfigError
 from embodied.controllers import make_controller
-from embodied.draws import fill_standard_normal
+from embodied.draws import NormalBlocks
 from embodied.energy import energy_step
 from embodied.exchange import ReceptionLog, make_protocol
 from embodied.floor import Floor
@@ -237,6 +237,7 @@ class World:
         self.commands = np.zeros((n, 2))
         self.wheels = np.zeros((n, 2))
         self._wheel_noise = np.zeros((n, 2))
+        self._motor_blocks = NormalBlocks(2 * n)
         self._v = np.zeros(n)
         self._w = np.zeros(n)
         self.odometry = np.zeros((n, 3))
@@ -388,7 +389,7 @@ class World:
     def _actuate(self) -> None:
         sd = self.cfg.motors.noise_sd
         if sd > 0:
-            fill_standard_normal(self.streams["motor_noise"], self._wheel_noise)
+            self._motor_blocks.next(self.streams["motor_noise"], self._wheel_noise)
         robot = self.cfg.robot
         _drive_speeds(
             self.commands,
@@ -551,6 +552,10 @@ class World:
             "arrays": {k: getattr(self, k).copy() for k in self.STATE_ARRAYS},
             "physics": self.physics.dumps(),
             "streams": self.streams.state(),
+            "noise_blocks": {
+                "sensor": self.sensors.noise_blocks.state(),
+                "motor": self._motor_blocks.state(),
+            },
             "measure": self.measure.state_dict(),
             "memory": {k: v.copy() for k, v in self.percepts.memory.items()},
             "protocol": self.protocol.state_dict(),
@@ -577,6 +582,8 @@ class World:
             self.pos, self.heading, self.vel, self.angvel, self.obj_pos, self.obj_angle
         )
         self.streams.set_state(state["streams"])
+        self.sensors.noise_blocks.set_state(state["noise_blocks"]["sensor"])
+        self._motor_blocks.set_state(state["noise_blocks"]["motor"])
         self.measure.load_state_dict(state["measure"])
         self.percepts.memory.clear()
         self.percepts.memory.update({k: v.copy() for k, v in state["memory"].items()})
