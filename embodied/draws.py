@@ -38,7 +38,7 @@ class NormalBlocks:
 
     ``k`` is 1 when a step already needs :data:`NUMBA_FROM` numbers, else enough steps for
     :data:`BLOCK` numbers (at most 64): the numba call's fixed cost is then shared by k
-    steps (at 100 robots' 1,100 sensor-noise numbers: 13.2 -> about 6 us a step). The unused
+    steps (at 100 robots' 1,100 sensor-noise numbers: 12.2 -> 6.8 us a step). The unused
     rows are part of the run's state (:meth:`state`), because the generator has already
     moved past them.
     """
