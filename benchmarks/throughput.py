@@ -159,16 +159,22 @@ def measure(n: int, reps: int, steps: int, rerun: bool) -> dict:
     return out
 
 
-def _pymunk_alone(world, steps: int) -> float:
-    """Seconds per step of pymunk stepping the world's bodies, commands via pymunk.batch."""
+def _random_commands(world, steps: int):
+    """(steps, N) forward speeds v and turn rates w from uniform wheel speeds (seed 0)."""
     import numpy as np
 
-    ph = world.physics
     rng = np.random.default_rng(0)
     top, base = world.cfg.robot.max_speed, world.cfg.robot.wheel_base
     vl = rng.uniform(-1, 1, (steps, world.n)) * top
     vr = rng.uniform(-1, 1, (steps, world.n)) * top
-    v, w = 0.5 * (vl + vr), (vr - vl) / base
+    return 0.5 * (vl + vr), (vr - vl) / base
+
+
+def _pymunk_alone(world, steps: int) -> float:
+    """Seconds per step of pymunk stepping the world's bodies, commands via pymunk.batch."""
+
+    ph = world.physics
+    v, w = _random_commands(world, steps)
     t = time.perf_counter()
     for k in range(steps):
         ph.read(world.pos, world.heading, world.vel, world.angvel, world.obj_pos, world.obj_angle)
@@ -209,16 +215,12 @@ class _IssueFloor:
         self.out.set_float_buf(self.vel)
         self.read = pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
         self.write = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
-        self.n, self.dt = world.n, world.dt
-        self.top, self.base = world.cfg.robot.max_speed, world.cfg.robot.wheel_base
+        self.world, self.dt = world, world.dt
 
     def time(self, steps: int) -> float:
         """Seconds per step: batch read, commands to every body, batch write, space.step."""
         np, pb = self.np, self.pb
-        rng = np.random.default_rng(0)
-        vl = rng.uniform(-1, 1, (steps, self.n)) * self.top
-        vr = rng.uniform(-1, 1, (steps, self.n)) * self.top
-        v, w = 0.5 * (vl + vr), (vr - vl) / self.base
+        v, w = _random_commands(self.world, steps)
         t = time.perf_counter()
         for k in range(steps):
             self.buf.clear()
