@@ -46,6 +46,7 @@ __all__ = ["RUN_FILES", "Recorder", "RunFolder", "git_commit", "write_json_atomi
 
 _SNAPSHOT_FIELDS = ("steps", "genomes", "founders", "sources", "times")
 _RECEPTION_ROW = ",".join(["%d"] * 4 + ["%.10g"] * 3 + ["%d"] + ["%.6g"] * 3) + "\n"
+_ROWS_PER_WRITE = 4096
 _CHUNK = 1 << 22  # bytes copied at a time when genomes.npz is rewritten
 
 RUN_FILES = (
@@ -334,13 +335,15 @@ class Recorder:
                 ]
             )
             # in chunks of rows: one big string per flush fragments the heap and resident
-            # memory creeps up over long runs (measured); tolist() makes the formatting
-            # about 1.5x faster than np.savetxt
-            rows = table.tolist()
-            for k in range(0, len(rows), 4096):
-                self._receptions.write(
-                    "".join([_RECEPTION_ROW % tuple(r) for r in rows[k : k + 4096]])
-                )
+            # memory creeps up over long runs (measured). Each chunk is one flat tuple of
+            # numbers formatted by one repeated row template: as fast as formatting row by
+            # row from tolist() (1.5x faster than np.savetxt), without a list per row,
+            # whose thousands of short-lived containers set off the cyclic garbage
+            # collector and promoted into full collections of every object in the process
+            # (at 1,000 robots about 40 us a step, measured)
+            for k in range(0, len(table), _ROWS_PER_WRITE):
+                chunk = table[k : k + _ROWS_PER_WRITE]
+                self._receptions.write(_RECEPTION_ROW * len(chunk) % tuple(chunk.ravel().tolist()))
             self._rec_ints.clear()
             self._rec_floats.clear()
         for f in (self._metrics, self._receptions):

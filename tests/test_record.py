@@ -1,7 +1,9 @@
-"""genomes.npz grows one snapshot at a time without keeping earlier ones in memory."""
+"""The recorder's files: genomes.npz grows one snapshot at a time without keeping earlier
+ones in memory; receptions.csv is written in chunks without work for the garbage collector."""
 
 from __future__ import annotations
 
+import gc
 import tracemalloc
 
 import numpy as np
@@ -92,3 +94,51 @@ def test_writing_a_snapshot_holds_one_snapshot_not_all(tmp_path, monkeypatch):
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert peak < 3 * one, (peak, one)
+
+
+class _Logged:
+    """Copies of every reception row the world logged, for comparison with the file."""
+
+    def __init__(self) -> None:
+        self.ints: list[np.ndarray] = []
+        self.floats: list[np.ndarray] = []
+
+    def on_start(self, world: World) -> None:
+        pass
+
+    def on_step(self, world: World) -> None:
+        ints, floats = world.receptions.rows()
+        self.ints.append(ints.copy())
+        self.floats.append(floats.copy())
+
+    def on_end(self, world: World) -> None:
+        pass
+
+
+def test_receptions_rows_match_the_log_across_chunks_and_skip_the_collector(tmp_path, monkeypatch):
+    monkeypatch.setattr(record, "_ROWS_PER_WRITE", 7)
+    world = _world(60, 40)
+    rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
+    logged = _Logged()
+    world.attach(rec)
+    world.attach(logged)
+    rec.on_start(world)
+    for _ in range(40):
+        world.step()
+    ints, floats = np.concatenate(logged.ints), np.concatenate(logged.floats)
+    assert len(ints) > 3 * 7, "too few receptions to cross chunk boundaries"
+    collections = []
+    gc.collect()
+    gc.callbacks.append(lambda phase, info: collections.append(phase))
+    try:
+        rec.flush()
+    finally:
+        gc.callbacks.pop()
+    assert collections == [], "formatting the rows set off the garbage collector"
+    rec.close()
+    lines = (tmp_path / "run" / "receptions.csv").read_text().splitlines()
+    expected = [
+        record._RECEPTION_ROW.rstrip("\n") % (*i[:4], *f[:3], i[4], *f[3:])
+        for i, f in zip(ints.tolist(), floats.tolist(), strict=True)
+    ]
+    assert lines[1:] == expected
