@@ -204,12 +204,14 @@ class Physics:
         self,
         pos: np.ndarray,
         heading: np.ndarray,
+        heading_cs: np.ndarray,
         vel: np.ndarray,
         angvel: np.ndarray,
         obj_pos: np.ndarray,
         obj_angle: np.ndarray,
     ) -> None:
-        """Copy every body's state into the world's arrays (one batch call)."""
+        """Copy every body's state into the world's arrays (one batch call); ``heading_cs``
+        (N, 2) gets the cos and sin of each heading in the same pass."""
         self._buf.clear()
         pb.get_space_bodies(self.space, _READ, self._buf)
         rec = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(self.n_rows, 6)
@@ -220,6 +222,7 @@ class Physics:
             self.object_rows,
             pos,
             heading,
+            heading_cs,
             vel,
             angvel,
             obj_pos,
@@ -285,12 +288,15 @@ class Physics:
 
 @nb.njit(cache=True)
 def _unpack(
-    rec, cols, robot_rows, object_rows, pos, heading, vel, angvel, obj_pos, obj_angle, pos_all
+    rec, cols, robot_rows, object_rows, pos, heading, cs, vel, angvel, obj_pos, obj_angle, pos_all
 ):  # pragma: no cover
     ca, cp, cv, cw = cols[0], cols[1], cols[2], cols[3]
     for i in range(robot_rows.shape[0]):
         r = robot_rows[i]
-        heading[i] = rec[r, ca]
+        a = rec[r, ca]
+        heading[i] = a
+        cs[i, 0] = math.cos(a)
+        cs[i, 1] = math.sin(a)
         pos[i, 0] = rec[r, cp]
         pos[i, 1] = rec[r, cp + 1]
         vel[i, 0] = rec[r, cv]
@@ -438,8 +444,13 @@ def separate_overlaps(
                 if s1 == s0:
                     qx = px - circ[j, 0]
                     qy = py - circ[j, 1]
-                    d = math.sqrt(qx * qx + qy * qy)
-                    push = ri + circ[j, 2] - slop - d
+                    q2 = qx * qx + qy * qy
+                    reach = ri + circ[j, 2] - slop
+                    # clearly apart: the sqrt below would give push <= 0 (margin for rounding)
+                    if q2 > 1.000001 * reach * reach:
+                        continue
+                    d = math.sqrt(q2)
+                    push = reach - d
                     if push <= 0.0 or d == 0.0:
                         continue
                     nxv = qx / d

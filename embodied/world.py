@@ -409,9 +409,14 @@ class World:
     def _physics(self) -> None:
         self.physics.step(self.dt, self.cfg.run.substeps)
         self.physics.read(
-            self.pos, self.heading, self.vel, self.angvel, self.obj_pos, self.obj_angle
+            self.pos,
+            self.heading,
+            self.heading_cs,
+            self.vel,
+            self.angvel,
+            self.obj_pos,
+            self.obj_angle,
         )
-        heading_cos_sin(self.heading, self.heading_cs)
         sc = self.scene
         # the lists built at the end of the last step (with the skin) still hold every
         # pair that can touch now, so only the positions are refreshed before separating
@@ -579,7 +584,13 @@ class World:
             dst[...] = v
         self.physics.loads(state["physics"])
         self.physics.read(
-            self.pos, self.heading, self.vel, self.angvel, self.obj_pos, self.obj_angle
+            self.pos,
+            self.heading,
+            self.heading_cs,
+            self.vel,
+            self.angvel,
+            self.obj_pos,
+            self.obj_angle,
         )
         self.streams.set_state(state["streams"])
         self.sensors.noise_blocks.set_state(state["noise_blocks"]["sensor"])
