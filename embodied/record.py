@@ -261,7 +261,10 @@ class Recorder:
         self._accepted += world.step_accepted
         if self._receptions is not None and world.receptions.n:
             ints, floats = world.receptions.rows()
-            if self.mode == "accepted":
+            # the built-in protocols log only accepted rows in this mode (then the count
+            # matches and the filter, which cost more than the rest of this method, is
+            # skipped); a protocol that logs every hearing is filtered here
+            if self.mode == "accepted" and len(ints) != world.step_accepted:
                 keep = ints[:, 4] == 1
                 ints, floats = ints[keep], floats[keep]
             if len(ints):

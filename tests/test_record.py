@@ -3,6 +3,7 @@ ones in memory; receptions.csv is written in chunks without work for the garbage
 
 from __future__ import annotations
 
+import csv
 import gc
 import tracemalloc
 
@@ -142,3 +143,28 @@ def test_receptions_rows_match_the_log_across_chunks_and_skip_the_collector(tmp_
         for i, f in zip(ints.tolist(), floats.tolist(), strict=True)
     ]
     assert lines[1:] == expected
+
+
+def test_accepted_mode_drops_hearings_a_protocol_logged_as_rejected(tmp_path):
+    world = _world(40, 30)
+    rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
+    rec.on_start(world)
+    kept = []
+    rejected = 0
+    for _ in range(30):
+        world.step()
+        ints, _ = world.receptions.rows()
+        if len(ints) >= 2:
+            # as a protocol that logs every hearing would: one row not accepted
+            ints[0, 4] = 0
+            world.step_accepted = len(ints) - 1
+            rejected += 1
+        kept.extend(tuple(r[:3]) for r in ints[ints[:, 4] == 1].tolist())
+        rec.on_step(world)
+    rec.flush()
+    rec.close()
+    assert rejected > 3 and kept
+    with open(tmp_path / "run" / "receptions.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert all(r["accepted"] == "1" for r in rows)
+    assert [(int(r["step"]), int(r["sender"]), int(r["receiver"])) for r in rows] == kept
