@@ -329,24 +329,22 @@ class Recorder:
         if self._receptions is not None and self._rec_ints:
             ints = np.concatenate(self._rec_ints)
             floats = np.concatenate(self._rec_floats)
-            table = np.column_stack(
-                [
-                    ints[:, :4].astype(np.float64),
-                    floats[:, :3],
-                    ints[:, 4].astype(np.float64),
-                    floats[:, 3:],
-                ]
-            )
             # in chunks of rows: one big string per flush fragments the heap and resident
             # memory creeps up over long runs (measured). Each chunk is one flat tuple of
-            # numbers formatted by one repeated row template: as fast as formatting row by
-            # row from tolist() (1.5x faster than np.savetxt), without a list per row,
-            # whose thousands of short-lived containers set off the cyclic garbage
-            # collector and promoted into full collections of every object in the process
-            # (at 1,000 robots about 40 us a step, measured)
-            for k in range(0, len(table), _ROWS_PER_WRITE):
-                chunk = table[k : k + _ROWS_PER_WRITE]
-                self._receptions.write(_RECEPTION_ROW * len(chunk) % tuple(chunk.ravel().tolist()))
+            # Python numbers (ints stay ints: "%d" of an int is cheaper than of a float)
+            # formatted by one repeated row template, without a list per row: thousands of
+            # short-lived lists set off the cyclic garbage collector and got promoted into
+            # full collections of every object in the process (1,000 robots: about 40 us
+            # a step, measured). Formatting still costs about 1.4 us a row.
+            for k in range(0, len(ints), _ROWS_PER_WRITE):
+                i = ints[k : k + _ROWS_PER_WRITE]
+                f = floats[k : k + _ROWS_PER_WRITE]
+                table = np.empty((len(i), 11), dtype=object)
+                table[:, :4] = i[:, :4]
+                table[:, 4:7] = f[:, :3]
+                table[:, 7] = i[:, 4]
+                table[:, 8:] = f[:, 3:]
+                self._receptions.write(_RECEPTION_ROW * len(i) % tuple(table.ravel().tolist()))
             self._rec_ints.clear()
             self._rec_floats.clear()
         for f in (self._metrics, self._receptions):
