@@ -40,12 +40,21 @@ import numpy.lib.format as npf
 from embodied.config import Config, ConfigError
 from embodied.exchange import ReceptionLog
 from embodied.metrics import COLUMNS, population_metrics
+from embodied.textrows import FLOAT, INT, format_rows, row_template
 from embodied.world import World
 
 __all__ = ["RUN_FILES", "Recorder", "RunFolder", "git_commit", "write_json_atomic", "write_table"]
 
 _SNAPSHOT_FIELDS = ("steps", "genomes", "founders", "sources", "times")
-_RECEPTION_ROW = ",".join(["%d"] * 4 + ["%.10g"] * 3 + ["%d"] + ["%.6g"] * 3) + "\n"
+# receptions.csv columns from the log's (ints, floats): step, sender, receiver, locus,
+# value_sent, value_before, value_after, accepted, sender/receiver performance, distance
+_RECEPTION_LAYOUT = np.array(
+    [[INT, c, 0] for c in range(4)]
+    + [[FLOAT, c, 10] for c in range(3)]
+    + [[INT, 4, 0]]
+    + [[FLOAT, c, 6] for c in range(3, 6)]
+)
+_RECEPTION_ROW = row_template(_RECEPTION_LAYOUT)
 _ROWS_PER_WRITE = 4096
 _CHUNK = 1 << 22  # bytes copied at a time when genomes.npz is rewritten
 
@@ -330,21 +339,19 @@ class Recorder:
             ints = np.concatenate(self._rec_ints)
             floats = np.concatenate(self._rec_floats)
             # in chunks of rows: one big string per flush fragments the heap and resident
-            # memory creeps up over long runs (measured). Each chunk is one flat tuple of
-            # Python numbers (ints stay ints: "%d" of an int is cheaper than of a float)
-            # formatted by one repeated row template, without a list per row: thousands of
-            # short-lived lists set off the cyclic garbage collector and got promoted into
-            # full collections of every object in the process (1,000 robots: about 40 us
-            # a step, measured). Formatting still costs about 1.4 us a row.
+            # memory creeps up over long runs (measured). The compiled formatter writes
+            # what "%" would (about 3x faster) and makes no Python object per row: the
+            # earlier per-row lists set off the cyclic garbage collector and got promoted
+            # into full collections of every object in the process (1,000 robots: about
+            # 40 us a step, measured)
             for k in range(0, len(ints), _ROWS_PER_WRITE):
-                i = ints[k : k + _ROWS_PER_WRITE]
-                f = floats[k : k + _ROWS_PER_WRITE]
-                table = np.empty((len(i), 11), dtype=object)
-                table[:, :4] = i[:, :4]
-                table[:, 4:7] = f[:, :3]
-                table[:, 7] = i[:, 4]
-                table[:, 8:] = f[:, 3:]
-                self._receptions.write(_RECEPTION_ROW * len(i) % tuple(table.ravel().tolist()))
+                self._receptions.write(
+                    format_rows(
+                        ints[k : k + _ROWS_PER_WRITE],
+                        floats[k : k + _ROWS_PER_WRITE],
+                        _RECEPTION_LAYOUT,
+                    )
+                )
             self._rec_ints.clear()
             self._rec_floats.clear()
         for f in (self._metrics, self._receptions):
