@@ -26,7 +26,10 @@ from embodied.config import ConfigError
 __all__ = ["FORMAT", "MAGIC", "CheckpointError", "load_checkpoint", "save_checkpoint"]
 
 MAGIC = b"EMBODIED-CHECKPOINT\n"
-FORMAT = 3  # 2: genome snapshots in genomes.npz only; 3: unused noise rows in the state
+# 2: genome snapshots in genomes.npz only; 3: unused noise rows in the state; 4: unused
+# station draws too (a format 3 checkpoint has none left, so it still resumes exactly)
+FORMAT = 4
+READABLE = (3, 4)
 
 
 class CheckpointError(ConfigError):
@@ -98,8 +101,11 @@ def read_checkpoint(path: Path) -> tuple[dict[str, Any], bytes]:
         raise CheckpointError(path, "a checkpoint with a readable header (corrupted)") from None
     if not sep or not isinstance(header, dict):
         raise CheckpointError(path, "a checkpoint with a readable header (truncated)")
-    if header.get("format") != FORMAT:
-        raise CheckpointError(path, f"checkpoint format {FORMAT} (found {header.get('format')})")
+    if header.get("format") not in READABLE:
+        raise CheckpointError(
+            path,
+            f"checkpoint format {' or '.join(map(str, READABLE))} (found {header.get('format')})",
+        )
     version = str(header.get("package_version"))
     if not _compatible(version):
         from embodied import __version__

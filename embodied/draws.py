@@ -1,4 +1,4 @@
-"""Gaussian draws for the step: the same numbers as numpy's, faster for large batches.
+"""Random draws for the step: the same numbers as numpy's, drawn in fewer, larger calls.
 
 numpy's ``Generator.standard_normal(out=...)`` costs about 11 ns a number on our 2-core
 machines; numba's implementation of the same Generator method (the same ziggurat on the
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["BLOCK", "NUMBA_FROM", "NormalBlocks", "fill_standard_normal"]
+__all__ = ["BLOCK", "NUMBA_FROM", "IntegerBlocks", "NormalBlocks", "fill_standard_normal"]
 
 NUMBA_FROM = 3000
 BLOCK = 8192
@@ -62,4 +62,43 @@ class NormalBlocks:
     def set_state(self, state: tuple[np.ndarray, int]) -> None:
         block, row = state
         self.block[...] = block
+        self.next_row = int(row)
+
+
+class IntegerBlocks:
+    """One ``rng.integers(high)`` a step, drawn ``k`` steps at a time.
+
+    ``rng.integers(high, size=k)`` gives exactly the numbers of k scalar calls and leaves
+    the generator where they would (the same bounded draws, one per number;
+    ``tests/test_draws.py``), and one call costs about what one scalar call does (1.6 us
+    in a loop, about 5 us inside the step at 100 robots). As with :class:`NormalBlocks`,
+    the unused numbers are part of the run's state (:meth:`state`).
+    """
+
+    def __init__(self, high: int, k: int = 64) -> None:
+        self.high = int(high)
+        self.k = int(k)
+        self.values: list[int] = []
+        self.next_row = self.k
+
+    def next(self, rng: np.random.Generator) -> int:
+        """This step's number in [0, high)."""
+        if self.next_row == self.k:
+            self.values = rng.integers(self.high, size=self.k).tolist()
+            self.next_row = 0
+        v = self.values[self.next_row]
+        self.next_row += 1
+        return v
+
+    def state(self) -> tuple[np.ndarray, int]:
+        return np.array(self.values, dtype=np.int64), self.next_row
+
+    def set_state(self, state: tuple[np.ndarray, int] | None) -> None:
+        """Restore :meth:`state`; ``None`` (a checkpoint from before the blocks) starts
+        with an empty block, which continues the generator exactly."""
+        if state is None:
+            self.values, self.next_row = [], self.k
+            return
+        values, row = state
+        self.values = [int(v) for v in values]
         self.next_row = int(row)

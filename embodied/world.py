@@ -48,7 +48,7 @@ import numpy as np
 from embodied.arena import Arena, Box, Cylinder, Wall, boundary_ccw
 from embodied.config import Config, ConfigError
 from embodied.controllers import make_controller
-from embodied.draws import NormalBlocks
+from embodied.draws import IntegerBlocks, NormalBlocks
 from embodied.energy import energy_step
 from embodied.exchange import ReceptionLog, make_protocol
 from embodied.floor import Floor
@@ -238,6 +238,7 @@ class World:
         self.wheels = np.zeros((n, 2))
         self._wheel_noise = np.zeros((n, 2))
         self._motor_blocks = NormalBlocks(2 * n)
+        self._station_draws = IntegerBlocks(n)
         self._v = np.zeros(n)
         self._w = np.zeros(n)
         self.odometry = np.zeros((n, 3))
@@ -447,7 +448,7 @@ class World:
         if not e.enabled:
             return
         f = self.floor
-        start = int(self.streams["energy"].integers(self.n)) if f.n_stations else 0
+        start = self._station_draws.next(self.streams["energy"]) if f.n_stations else 0
         energy_step(
             self.battery,
             self.enabled,
@@ -560,6 +561,7 @@ class World:
             "noise_blocks": {
                 "sensor": self.sensors.noise_blocks.state(),
                 "motor": self._motor_blocks.state(),
+                "stations": self._station_draws.state(),
             },
             "measure": self.measure.state_dict(),
             "memory": {k: v.copy() for k, v in self.percepts.memory.items()},
@@ -595,6 +597,7 @@ class World:
         self.streams.set_state(state["streams"])
         self.sensors.noise_blocks.set_state(state["noise_blocks"]["sensor"])
         self._motor_blocks.set_state(state["noise_blocks"]["motor"])
+        self._station_draws.set_state(state["noise_blocks"].get("stations"))
         self.measure.load_state_dict(state["measure"])
         self.percepts.memory.clear()
         self.percepts.memory.update({k: v.copy() for k, v in state["memory"].items()})

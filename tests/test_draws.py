@@ -1,10 +1,10 @@
-"""fill_standard_normal gives numpy's numbers whichever path it takes."""
+"""The step's draws in blocks give numpy's per-step numbers, whichever path they take."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from embodied.draws import NUMBA_FROM, NormalBlocks, fill_standard_normal
+from embodied.draws import NUMBA_FROM, IntegerBlocks, NormalBlocks, fill_standard_normal
 
 
 def test_both_paths_give_numpys_numbers_and_leave_the_same_state():
@@ -38,3 +38,35 @@ def test_blocks_serve_the_per_step_numbers_and_resume_mid_block():
         for _ in range(blocks.k + 2):
             again.next(rng2, out)
             np.testing.assert_array_equal(out, ref2.standard_normal(size))
+
+
+def test_integer_blocks_give_the_scalar_draws_and_resume_mid_block():
+    for high in (1, 2, 7, 100, 10_000, 2**31, 2**33):
+        blocks, rng, ref = (
+            IntegerBlocks(high, k=8),
+            np.random.default_rng(5),
+            np.random.default_rng(5),
+        )
+        got = []
+        for step in range(19):
+            got.append(blocks.next(rng))
+            if step == 10:
+                saved, saved_rng = blocks.state(), rng.bit_generator.state
+        assert got == [int(ref.integers(high)) for _ in range(19)]
+        # the generator ends where 24 scalar draws (three blocks) leave it
+        ref.integers(high, size=5)
+        assert rng.bit_generator.state == ref.bit_generator.state
+        again, rng2 = IntegerBlocks(high, k=8), np.random.default_rng(0)
+        again.set_state(saved)
+        rng2.bit_generator.state = saved_rng
+        assert [again.next(rng2) for _ in range(8)] == got[11:19]
+
+
+def test_integer_blocks_resume_from_a_state_without_blocks():
+    # a checkpoint from before the blocks saved the generator after scalar draws only
+    rng, ref = np.random.default_rng(9), np.random.default_rng(9)
+    [ref.integers(50) for _ in range(3)]
+    rng.bit_generator.state = ref.bit_generator.state
+    blocks = IntegerBlocks(50)
+    blocks.set_state(None)
+    assert [blocks.next(rng) for _ in range(70)] == [int(ref.integers(50)) for _ in range(70)]

@@ -210,7 +210,7 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
 
 
-@pytest.mark.parametrize("damage", ["flip", "truncate", "version", "magic"])
+@pytest.mark.parametrize("damage", ["flip", "truncate", "version", "format", "magic"])
 def test_damaged_or_incompatible_checkpoint_is_rejected_and_nothing_is_touched(
     tmp_path, damage, capsys
 ):
@@ -229,6 +229,11 @@ def test_damaged_or_incompatible_checkpoint_is_rejected_and_nothing_is_touched(
             header = json.loads(raw[len(MAGIC) : line_end])
             header["package_version"] = "99.0.0"
             raw = MAGIC + json.dumps(header).encode() + raw[line_end:]
+        elif damage == "format":
+            line_end = raw.index(b"\n", len(MAGIC))
+            header = json.loads(raw[len(MAGIC) : line_end])
+            header["format"] = 2
+            raw = MAGIC + json.dumps(header).encode() + raw[line_end:]
         else:
             raw = b"not a checkpoint" + raw
         p.write_bytes(raw)
@@ -242,6 +247,7 @@ def test_damaged_or_incompatible_checkpoint_is_rejected_and_nothing_is_touched(
         "flip": "corrupted",
         "truncate": "truncated",
         "version": "99.0.0",
+        "format": "checkpoint format 3 or 4 (found 2)",
         "magic": "bad magic",
     }[damage] in err
     assert _snapshot(out) == before
@@ -357,3 +363,24 @@ def test_fuzzed_configurations_run_or_fail_cleanly(tmp_path_factory, values):
         assert not out.exists()
     else:
         assert (out / "summary.json").exists()
+
+
+def test_format_3_checkpoint_without_station_draws_still_loads(tmp_path, monkeypatch):
+    from embodied import checkpoint
+
+    sc = get_scenario("survival")
+    cfg = sc.config({"run.steps": 50, "robots.count": 8, "arena.scale_with_robots": False})
+    world = sc.world(cfg)
+    for _ in range(20):
+        world.step()
+    state = world.state_dict()
+    del state["noise_blocks"]["stations"]
+    monkeypatch.setattr(checkpoint, "FORMAT", 3)
+    checkpoint.save_checkpoint(tmp_path, {"world": state}, world.step_index)
+    monkeypatch.undo()
+    header, payload = load_checkpoint(tmp_path)
+    assert header["format"] == 3
+    again = sc.world(cfg)
+    again.load_state_dict(payload["world"])
+    assert again._station_draws.state()[1] == again._station_draws.k
+    again.step()

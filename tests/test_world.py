@@ -139,3 +139,31 @@ def test_scenario_input_groups_feed_the_controller():
     w.step()
     assert w.input_names[-2:] == ("a", "b")
     np.testing.assert_allclose(w.inputs[:, -2:], 0.5 * w.light)
+
+
+def test_restored_world_with_stations_continues_as_the_one_it_was_saved_from():
+    # survival has charging stations: the state must carry the unused station draws (and
+    # noise rows) of the current block, here 37 steps into a block of 64. As the runner
+    # does at checkpoints, the saving world continues from its own restored state too
+    # (a pymunk space restored from a pickle differs in the last bits once contacts
+    # exist; see embodied/runner.py)
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario("survival")
+    cfg = sc.config({"run.steps": 100, "robots.count": 12, "arena.scale_with_robots": False})
+    saved = sc.world(cfg)
+    assert saved.floor.n_stations > 0 and cfg.energy.enabled
+    for _ in range(37):
+        saved.step()
+    state = saved.state_dict()
+    block, row = saved._station_draws.state()
+    assert row == 37
+    saved.load_state_dict(state)
+    fresh = sc.world(cfg)
+    fresh.load_state_dict(state)
+    np.testing.assert_array_equal(fresh._station_draws.state()[0], block)
+    assert fresh._station_draws.state()[1] == row
+    for _ in range(63):
+        saved.step()
+        fresh.step()
+    assert state_hash(fresh) == state_hash(saved)
