@@ -236,9 +236,7 @@ class Physics:
         The write is deferred to the next :meth:`drive`; :meth:`flush` sends it now
         (before a checkpoint). Must follow :meth:`read`.
         """
-        self._pos_all[self.robot_rows] = pos
-        if self.n_objects:
-            self._pos_all[self.object_rows] = obj_pos
+        _scatter_rows(self._pos_all, self.robot_rows, pos, self.object_rows, obj_pos)
         self._pending = True
 
     def flush(self) -> None:
@@ -310,6 +308,16 @@ def _unpack(
     for r in range(rec.shape[0]):
         pos_all[r, 0] = rec[r, cp]
         pos_all[r, 1] = rec[r, cp + 1]
+
+
+@nb.njit(cache=True)
+def _scatter_rows(out, robot_rows, pos, object_rows, obj_pos):  # pragma: no cover
+    for i in range(robot_rows.shape[0]):
+        out[robot_rows[i], 0] = pos[i, 0]
+        out[robot_rows[i], 1] = pos[i, 1]
+    for i in range(object_rows.shape[0]):
+        out[object_rows[i], 0] = obj_pos[i, 0]
+        out[object_rows[i], 1] = obj_pos[i, 1]
 
 
 @nb.njit(cache=True)

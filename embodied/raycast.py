@@ -168,6 +168,16 @@ class Scene:
     def update(self, pos: np.ndarray, obj_pos: np.ndarray, obj_angle: np.ndarray) -> None:
         """Move the dynamic entries to the bodies' current poses; rebuild grid and lists."""
         self.nudge(pos, obj_pos, obj_angle)
+        self._rebuild()
+
+    def rebuild(self, obj_pos: np.ndarray, obj_angle: np.ndarray) -> None:
+        """Rebuild grid and lists for centres already in place (after :meth:`nudge` and
+        the overlap projection); box edges are placed again from the poses."""
+        if self.box_objects.size:
+            _place_boxes(obj_pos, obj_angle, self.box_objects, self.box_local, self.dyn_seg)
+        self._rebuild()
+
+    def _rebuild(self) -> None:
         build_point_grid(
             self.dyn_circ[:, 0:2], self.dyn_meta, self.dyn_start, self.dyn_items, self._cell_scratch
         )

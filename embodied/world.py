@@ -435,7 +435,7 @@ class World:
             self.pos[:] = sc.dyn_circ[: self.n, 0:2]
             self.obj_pos[:] = sc.dyn_circ[self.n :, 0:2]
             self.physics.move(self.pos, self.obj_pos)
-        sc.update(self.pos, self.obj_pos, self.obj_angle)
+        sc.rebuild(self.obj_pos, self.obj_angle)
         self.floor.under(self.pos, self.grey, self.powered, self.station)
 
     def _after_physics(self) -> None:
