@@ -322,6 +322,11 @@ def cast_ir_rays(
     d_start,
     d_items,
     out_dist,
+    ray_response,
+    weights,
+    ray_a,
+    ray_b,
+    out_raw,
 ):  # pragma: no cover
     """Distance along every IR ray of every robot to the first surface it meets.
 
@@ -334,6 +339,10 @@ def cast_ir_rays(
         static, dynamic: the scene tuples; ``s_*``/``d_*``: candidate lists from
             :func:`collect_candidates` with the same reach.
         out_dist: (N, S, K) output distances from the sensor window, capped at max_range.
+        ray_response: also write the Jakobi ray-model reading of each sensor into
+            ``out_raw`` (N, S), as :func:`embodied.sensors.ray_model_response` computes it
+            from ``out_dist`` with ``weights``, ``ray_a``, ``ray_b``: done here, it skips a
+            second pass over the distances and the sensors that see nothing.
 
     The loops run candidate by candidate, then sensor, then ray: a robot has about one
     candidate, so sensor-major loops spent their time leaving loops of zero or one
@@ -357,6 +366,8 @@ def cast_ir_rays(
             for s in range(s_count):
                 for k in range(k_count):
                     out_dist[i, s, k] = max_range
+                if ray_response:
+                    out_raw[i, s] = 0.0
             continue
         px = pos[i, 0]
         py = pos[i, 1]
@@ -430,11 +441,21 @@ def cast_ir_rays(
                         ox, oy, dx, dy = ray[s, k, 0], ray[s, k, 1], ray[s, k, 2], ray[s, k, 3]
                         best[s, k] = min(best[s, k], ray_circle(ox, oy, dx, dy, cx0, cy0, rj))
         for s in range(s_count):
-            for k in range(k_count):
-                if seen[s]:
-                    out_dist[i, s, k] = min(max_range, max(0.0, best[s, k] - _PULLBACK))
-                else:
+            if not seen[s]:
+                for k in range(k_count):
                     out_dist[i, s, k] = max_range
+                if ray_response:
+                    out_raw[i, s] = 0.0
+                continue
+            v = 0.0
+            for k in range(k_count):
+                d = min(max_range, max(0.0, best[s, k] - _PULLBACK))
+                out_dist[i, s, k] = d
+                if ray_response and d < max_range:
+                    d = max(d, 1e-4)
+                    v += weights[k] * max(0.0, ray_a / (d * d) + ray_b)
+            if ray_response:
+                out_raw[i, s] = min(1.0, v)
 
 
 @nb.njit(cache=True)

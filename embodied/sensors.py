@@ -118,7 +118,11 @@ def load_table(path: str | Path, key: str = "sensors.ir.table_file") -> IRTable:
 
 @nb.njit(cache=True)
 def ray_model_response(dist, weights, a, b, max_range, out):  # pragma: no cover
-    """Jakobi ray model: out[i, s] = clip(sum_k w_k max(0, a/d^2 + b), 0, 1) for d < range."""
+    """Jakobi ray model: out[i, s] = clip(sum_k w_k max(0, a/d^2 + b), 0, 1) for d < range.
+
+    The step computes this inside :func:`embodied.raycast.cast_ir_rays`; this is the
+    reference the tests compare it with.
+    """
     n, s_count, k_count = dist.shape
     for i in range(n):
         for s in range(s_count):
@@ -345,12 +349,13 @@ class Sensors:
                 sc.dynamic,
                 *lists,
                 self.ir_dist,
+                self.model == "ray",
+                self.ray_weights,
+                ir.ray_a,
+                ir.ray_b,
+                self.ir_raw,
             )
-            if self.model == "ray":
-                ray_model_response(
-                    self.ir_dist, self.ray_weights, ir.ray_a, ir.ray_b, self.ir_range, self.ir_raw
-                )
-            elif self.model == "enki":
+            if self.model == "enki":
                 enki_response(
                     self.ir_dist,
                     ir.enki_depth,

@@ -19,7 +19,7 @@ from embodied import (
     World,
     build_config,
 )
-from embodied.sensors import load_table
+from embodied.sensors import load_table, ray_model_response
 
 QUIET = {
     "sensors.ir.noise_sd": 0.0,
@@ -231,3 +231,21 @@ def test_table_sensor_count_must_match_robot(tmp_path):
     )
     with pytest.raises(ConfigError, match="one column per IR sensor"):
         World(cfg, Arena.rectangle(1, 1))
+
+
+@pytest.mark.parametrize("name", ["box_pushing", "navigation", "phototaxis"])
+def test_ray_response_in_the_caster_equals_the_reference(name):
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario(name)
+    w = sc.world(sc.config({"run.steps": 60, "sensors.ir.model": "ray"}))
+    seen = 0
+    for _ in range(60):
+        w.step()
+        s = w.sensors
+        ref = np.zeros_like(s.ir_raw)
+        ir = w.cfg.sensors.ir
+        ray_model_response(s.ir_dist, s.ray_weights, ir.ray_a, ir.ray_b, s.ir_range, ref)
+        np.testing.assert_array_equal(s.ir_raw, ref)
+        seen += int((ref > 0).sum())
+    assert seen > 50, "too few sensors saw anything for the comparison to mean much"
