@@ -177,15 +177,7 @@ def _pymunk_alone(world, steps: int) -> float:
     v, w = _random_commands(world, steps)
     t = time.perf_counter()
     for k in range(steps):
-        ph.read(
-            world.pos,
-            world.heading,
-            world.heading_cs,
-            world.vel,
-            world.angvel,
-            world.obj_pos,
-            world.obj_angle,
-        )
+        world._read_bodies()
         ph.drive(world.heading_cs, v[k], w[k])
         ph.space.step(world.dt)
     el = (time.perf_counter() - t) / steps

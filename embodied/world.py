@@ -407,8 +407,8 @@ class World:
             _odometry(self.odometry, self._v, self._w, self.dt)
         self.physics.drive(self.heading_cs, self._v, self._w)
 
-    def _physics(self) -> None:
-        self.physics.step(self.dt, self.cfg.run.substeps)
+    def _read_bodies(self) -> None:
+        """Poses, velocities and heading cos/sin from pymunk into the world's arrays."""
         self.physics.read(
             self.pos,
             self.heading,
@@ -418,6 +418,10 @@ class World:
             self.obj_pos,
             self.obj_angle,
         )
+
+    def _physics(self) -> None:
+        self.physics.step(self.dt, self.cfg.run.substeps)
+        self._read_bodies()
         sc = self.scene
         # the lists built at the end of the last step (with the skin) still hold every
         # pair that can touch now, so only the positions are refreshed before separating
@@ -585,15 +589,7 @@ class World:
                 raise ValueError(f"state array {k} has shape {v.shape}, world has {dst.shape}")
             dst[...] = v
         self.physics.loads(state["physics"])
-        self.physics.read(
-            self.pos,
-            self.heading,
-            self.heading_cs,
-            self.vel,
-            self.angvel,
-            self.obj_pos,
-            self.obj_angle,
-        )
+        self._read_bodies()
         self.streams.set_state(state["streams"])
         self.sensors.noise_blocks.set_state(state["noise_blocks"]["sensor"])
         self._motor_blocks.set_state(state["noise_blocks"]["motor"])
