@@ -12,7 +12,8 @@ value. The kernel therefore knows the rounded digits for certain unless the scal
 lies within two ulps of a rounding boundary (a half); such values, and those whose
 exponent needs ``|s| > 22``, are left to Python: the kernel marks the row and
 :func:`format_rows` formats that row with ``%``. ``tests/test_textrows.py`` compares the
-two on millions of values, boundaries and special values included.
+two on about 200,000 values per precision (halves, powers of ten and their neighbours,
+random bit patterns, special values) and on hypothesis's doubles.
 """
 
 from __future__ import annotations
