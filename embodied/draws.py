@@ -48,13 +48,21 @@ class NormalBlocks:
         self.block = np.zeros((self.k, size))
         self.next_row = self.k
 
-    def next(self, rng: np.random.Generator, out: np.ndarray) -> None:
-        """Copy this step's numbers into ``out`` (``size`` elements, C-contiguous)."""
+    def advance(self, rng: np.random.Generator) -> int:
+        """The row of :attr:`block` that holds this step's numbers (drawn when needed).
+
+        Consumers keep views of the rows (made once) and use the one returned, so no
+        step copies its numbers (at 1,000 robots 11,000 of them).
+        """
         if self.next_row == self.k:
             fill_standard_normal(rng, self.block)
             self.next_row = 0
-        out.reshape(-1)[:] = self.block[self.next_row]
         self.next_row += 1
+        return self.next_row - 1
+
+    def next(self, rng: np.random.Generator, out: np.ndarray) -> None:
+        """Copy this step's numbers into ``out`` (``size`` elements, C-contiguous)."""
+        out.reshape(-1)[:] = self.block[self.advance(rng)]
 
     def state(self) -> tuple[np.ndarray, int]:
         return self.block.copy(), self.next_row

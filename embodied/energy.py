@@ -26,6 +26,7 @@ def energy_step(
     battery,
     enabled,
     alive,
+    active,
     commands,
     sent,
     powered,
@@ -48,7 +49,9 @@ def energy_step(
     Args:
         battery: (N,) charge, updated in place.
         enabled: (N,) bool, updated in place (False while the battery is empty).
-        alive: (N,) bool, robots that moved and could send this step.
+        alive: (N,) bool, robots that moved and could send this step; on return
+            ``enabled & active`` (one pass instead of a numpy call after this one).
+        active: (N,) bool, robots taking part in the run.
         commands: (N, 2) wheel commands in [-1, 1]; effort is their mean absolute value.
         sent: (N,) messages each robot sent since the last energy step.
         powered: (N,) bool, on powered floor.
@@ -91,3 +94,4 @@ def energy_step(
             enabled[i] = False
         elif not enabled[i] and b >= revive:
             enabled[i] = True
+        alive[i] = enabled[i] and active[i]

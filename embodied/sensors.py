@@ -264,14 +264,20 @@ class Sensors:
             n * self.n_light if lc.noise_sd > 0 else 0,
             n if cfg.sensors.ground.noise_sd > 0 else 0,
         )
-        self._noise = np.zeros(sum(sizes))
+        self.noise_blocks = NormalBlocks(sum(sizes))
         a, b = sizes[0], sizes[0] + sizes[1]
-        self._ir_noise = self._noise[:a].reshape(n, self.n_ir) if a else np.zeros((n, self.n_ir))
-        self._light_noise = (
-            self._noise[a:b].reshape(n, self.n_light) if b > a else np.zeros((n, self.n_light))
-        )
-        self._ground_noise = self._noise[b:] if sizes[2] else np.zeros(n)
-        self.noise_blocks = NormalBlocks(self._noise.size)
+        # per block row, this step's IR, light and ground noise as views of the row (one
+        # shared zero array for a kind without noise)
+        zeros = (np.zeros((n, self.n_ir)), np.zeros((n, self.n_light)), np.zeros(n))
+        self._noise_rows = [
+            (
+                row[:a].reshape(n, self.n_ir) if a else zeros[0],
+                row[a:b].reshape(n, self.n_light) if b > a else zeros[1],
+                row[b:] if sizes[2] else zeros[2],
+            )
+            for row in self.noise_blocks.block
+        ]
+        self._ir_noise, self._light_noise, self._ground_noise = self._noise_rows[-1]
 
     def set_lights(self, lights: np.ndarray) -> None:
         """Rows of (x, y, intensity)."""
@@ -366,8 +372,9 @@ class Sensors:
                     self.enki_alpha,
                     self.ir_raw,
                 )
-        if self._noise.size:
-            self.noise_blocks.next(rng, self._noise)
+        if self.noise_blocks.block.size:
+            row = self.noise_blocks.advance(rng)
+            self._ir_noise, self._light_noise, self._ground_noise = self._noise_rows[row]
         if self.n_ir:
             apply_noise(
                 self.ir_raw, self.ir_gain, self.ir_offset, self._ir_noise, cfg.ir.noise_sd, ir_out

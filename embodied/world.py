@@ -236,8 +236,9 @@ class World:
         self.ctrl_state = c.initial_state(n)
         self.commands = np.zeros((n, 2))
         self.wheels = np.zeros((n, 2))
-        self._wheel_noise = np.zeros((n, 2))
         self._motor_blocks = NormalBlocks(2 * n)
+        self._wheel_noise_rows = [row.reshape(n, 2) for row in self._motor_blocks.block]
+        self._wheel_noise = np.zeros((n, 2))
         self._station_draws = IntegerBlocks(n)
         self._v = np.zeros(n)
         self._w = np.zeros(n)
@@ -390,7 +391,8 @@ class World:
     def _actuate(self) -> None:
         sd = self.cfg.motors.noise_sd
         if sd > 0:
-            self._motor_blocks.next(self.streams["motor_noise"], self._wheel_noise)
+            row = self._motor_blocks.advance(self.streams["motor_noise"])
+            self._wheel_noise = self._wheel_noise_rows[row]
         robot = self.cfg.robot
         _drive_speeds(
             self.commands,
@@ -457,6 +459,7 @@ class World:
             self.battery,
             self.enabled,
             self.alive,
+            self.active,
             self.commands,
             self.sent,
             self.powered,
@@ -474,7 +477,6 @@ class World:
             e.revive_level,
             self.station_load,
         )
-        np.logical_and(self.enabled, self.active, out=self.alive)
 
     def _performance(self) -> None:
         p = self.percepts
