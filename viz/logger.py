@@ -210,7 +210,8 @@ class RerunLogger:
         self._accepted += world.step_accepted
         if self.cfg.viz.transfers and world.receptions.n and world.step_accepted:
             ints, _ = world.receptions.rows()
-            acc = ints[ints[:, 4] == 1]
+            # every logged row is accepted unless the run records every hearing
+            acc = ints if len(ints) == world.step_accepted else ints[ints[:, 4] == 1]
             if len(acc):
                 self._transfers.append(acc[:, 1:3].copy())
         t = world.step_index
@@ -424,11 +425,7 @@ class RerunLogger:
         b["pos"].append(pos)
         b["color"].append(self._colors(world))
         r = world.cfg.robot.radius
-        b["heading"].append(
-            (np.column_stack([np.cos(world.heading), -np.sin(world.heading)]) * r).astype(
-                np.float32
-            )
-        )
+        b["heading"].append((world.heading_cs * (r, -r)).astype(np.float32))
         if len(world.obj_pos):
             sc = world.scene
             cyl = sc.object_kind == 0
