@@ -5,7 +5,7 @@ normal runner, so metrics, receptions, genome snapshots and checkpoints all stre
 disk, and every ``--every`` steps samples resident memory and the step rate and checks the
 world's invariants (robots in the arena, overlap under 2 mm, batteries, genes and
 performance in bounds, station capacity). Memory should stay flat: nothing accumulates
-in memory (genome snapshots go straight to genomes.npz).
+in memory (genome snapshots are appended to genomes.npy).
 
     python benchmarks/soak.py                      # 10^6 steps, hours
     python benchmarks/soak.py --steps 10000        # the short version CI runs

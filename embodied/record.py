@@ -7,10 +7,11 @@ probe file. The :class:`Recorder` is an observer that streams what the world doe
 ``config.json``    every resolved parameter, seed, package and library versions, git commit
 ``metrics.csv``    one row per recording interval (``record.every`` steps)
 ``receptions.csv`` every reception (``record.receptions``), flushed once per interval
-``genomes.npz``    ``steps`` (K,), ``genomes`` (K, N, G) and the lineage of every locus,
-                   each (K, N, G): ``founders`` (the founding robot its value descends
-                   from), ``sources`` (the robot it last came from, -1: never
-                   transferred) and ``times`` (the step it arrived, -1: never)
+``genomes.npy``    one record per genome snapshot: ``steps``, ``genomes`` (N, G) and the
+                   lineage of every locus, each (N, G): ``founders`` (the founding robot
+                   its value descends from), ``sources`` (the robot it last came from,
+                   -1: never transferred) and ``times`` (the step it arrived, -1:
+                   never); appended, never rewritten (:mod:`embodied.snapshots`)
 ``summary.json``   final figures, status, wall time
 
 Rows reach the files at the end of each recording interval and are flushed, so a crash
@@ -30,22 +31,20 @@ import platform
 import shutil
 import subprocess
 import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.lib.format as npf
 
 from embodied.config import Config, ConfigError
 from embodied.exchange import ReceptionLog
 from embodied.metrics import COLUMNS, population_metrics
+from embodied.snapshots import SnapshotFile, convert_npz, snapshot_dtype
 from embodied.textrows import FLOAT, INT, format_rows, row_template
 from embodied.world import World
 
 __all__ = ["RUN_FILES", "Recorder", "RunFolder", "git_commit", "write_json_atomic", "write_table"]
 
-_SNAPSHOT_FIELDS = ("steps", "genomes", "founders", "sources", "times")
 # receptions.csv columns from the log's (ints, floats): step, sender, receiver, locus,
 # value_sent, value_before, value_after, accepted, sender/receiver performance, distance
 _RECEPTION_LAYOUT = np.array(
@@ -56,12 +55,12 @@ _RECEPTION_LAYOUT = np.array(
 )
 _RECEPTION_ROW = row_template(_RECEPTION_LAYOUT)
 _ROWS_PER_WRITE = 4096
-_CHUNK = 1 << 22  # bytes copied at a time when genomes.npz is rewritten
 
 RUN_FILES = (
     "config.json",
     "metrics.csv",
     "receptions.csv",
+    "genomes.npy",
     "genomes.npz",
     "summary.json",
     "recording.rrd",
@@ -234,6 +233,7 @@ class Recorder:
         self._rec_ints: list[np.ndarray] = []
         self._rec_floats: list[np.ndarray] = []
         self._snap_steps: list[int] = []
+        self._snaps: SnapshotFile | None = None
         self.rows: list[dict[str, float]] = []
         self._metrics: io.TextIOWrapper | None = None
         self._receptions: io.TextIOWrapper | None = None
@@ -260,6 +260,9 @@ class Recorder:
             self._receptions = open(self.folder / "receptions.csv", "w", encoding="utf-8")
             self._receptions.write(",".join(ReceptionLog.COLUMNS) + "\n")
             self._receptions.flush()
+        self._snaps = SnapshotFile(
+            self.folder / "genomes.npy", snapshot_dtype(world.n, world.genome.shape[1])
+        )
         self._snapshot(world)
 
     def on_step(self, world: World) -> None:
@@ -359,20 +362,15 @@ class Recorder:
                 f.flush()
 
     def _snapshot(self, world: World) -> None:
-        """Append this step's genomes and lineage to genomes.npz (atomically replaced)."""
+        """Append this step's genomes and lineage to genomes.npy."""
         self._snap_steps.append(world.step_index)
-        arrays = {
-            "steps": np.array([world.step_index], dtype=np.int64),
-            "genomes": world.genome[None],
-            "founders": world.gene_founder.astype(np.int32)[None],
-            "sources": world.gene_source.astype(np.int32)[None],
-            "times": world.gene_time[None],
-        }
-        _rewrite_genomes(self.folder / "genomes.npz", len(self._snap_steps) - 1, arrays)
+        self._snaps.append(
+            world.step_index, world.genome, world.gene_founder, world.gene_source, world.gene_time
+        )
 
     def close(self) -> None:
-        for f in (self._metrics, self._receptions):
-            if f is not None and not f.closed:
+        for f in (self._metrics, self._receptions, self._snaps):
+            if f is not None:
                 f.close()
 
     def write_summary(
@@ -428,6 +426,7 @@ class Recorder:
         if self.evaluator is not None:
             self.evaluator.load_state_dict(offsets["evaluator"])
         self._snap_steps = list(offsets["snapshot_steps"])
+        self._snaps = _reopen_snapshots(self.folder, self._snap_steps, self.cfg.robots.count)
         mpath = self.folder / "metrics.csv"
         with open(mpath, "r+b") as f:
             f.truncate(offsets["metrics_bytes"])
@@ -438,65 +437,32 @@ class Recorder:
             with open(rpath, "r+b") as f:
                 f.truncate(offsets["receptions_bytes"])
             self._receptions = open(rpath, "a", encoding="utf-8")
-        _rewrite_genomes(self.folder / "genomes.npz", len(self._snap_steps))
 
 
-def _rewrite_genomes(path: Path, keep: int, new: dict[str, np.ndarray] | None = None) -> None:
-    """Rewrite genomes.npz as its first ``keep`` snapshots plus ``new`` (one more each).
+def _reopen_snapshots(folder: RunFolder, steps: list[int], n: int) -> SnapshotFile:
+    """The run's genomes.npy (of ``n`` robots) cut back to the checkpoint's snapshots
+    ``steps``; the genomes.npz of a run recorded before genomes.npy existed is converted
+    first.
 
-    Each member is streamed from the old file into the new one, so only one snapshot is
-    ever in memory: holding every snapshot cost 8 MB each at 10,000 robots (measured), and
-    stacking them to write doubled that. The new file replaces the old atomically.
+    Raises:
+        ConfigError: the file is missing, is not this run's or holds too few snapshots.
     """
-    tmp = path.with_name("genomes.tmp.npz")
-    old = zipfile.ZipFile(path) if keep > 0 else None
+    npy, npz = folder / "genomes.npy", folder / "genomes.npz"
+    if not npy.exists() and npz.exists():
+        convert_npz(npz, npy)
+        npz.unlink()
+    if not npy.exists():
+        raise ConfigError("genomes.npy", str(npy), "the run's genome snapshots (missing)")
+    snaps = SnapshotFile(npy)
     try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as out:
-            for name in _SNAPSHOT_FIELDS:
-                src = old.open(name + ".npy") if old is not None else None
-                if src is not None:
-                    major, _ = npf.read_magic(src)
-                    read = npf.read_array_header_1_0 if major == 1 else npf.read_array_header_2_0
-                    shape, fortran, dtype = read(src)
-                    if len(shape) == 0 or shape[0] < keep or fortran:
-                        raise ConfigError(
-                            "genomes.npz", f"{name} {shape}", f"at least {keep} snapshots"
-                        )
-                    row = shape[1:]
-                else:
-                    row, dtype = new[name].shape[1:], new[name].dtype
-                add = 0 if new is None else 1
-                if new is not None and (new[name].shape[1:] != row or new[name].dtype != dtype):
-                    raise ConfigError(
-                        "genomes.npz", f"{name} {row} {dtype}", f"{new[name].shape[1:]} arrays"
-                    )
-                header = {
-                    "descr": npf.dtype_to_descr(dtype),
-                    "fortran_order": False,
-                    "shape": (keep + add, *row),
-                }
-                with out.open(name + ".npy", "w", force_zip64=True) as dst:
-                    npf.write_array_header_2_0(dst, header)
-                    if src is not None:
-                        left = keep * int(np.prod(row, dtype=np.int64)) * dtype.itemsize
-                        while left > 0:
-                            chunk = src.read(min(left, _CHUNK))
-                            if not chunk:
-                                raise ConfigError("genomes.npz", "truncated", f"{keep} snapshots")
-                            dst.write(chunk)
-                            left -= len(chunk)
-                        src.close()
-                    if new is not None:
-                        dst.write(np.ascontiguousarray(new[name], dtype=dtype).tobytes())
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
+        robots = snaps.dtype["genomes"].shape[0]
+        if robots != n:
+            raise ConfigError("genomes.npy", f"{robots} robots", f"this run's {n} robots")
+        snaps.keep(steps)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        snaps.close()
         raise
-    finally:
-        if old is not None:
-            old.close()
-    os.replace(tmp, path)
+    return snaps
 
 
 def _fmt(v: Any) -> Any:

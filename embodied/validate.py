@@ -36,6 +36,7 @@ import numpy as np
 
 from embodied.config import Config, ConfigError, build_config, parse_set
 from embodied.record import write_table
+from embodied.snapshots import load_genomes
 
 __all__ = ["export", "export_main", "load_run", "validate", "validate_main"]
 
@@ -77,9 +78,11 @@ def load_run(folder: Path) -> Run:
         ) from None
     genomes = founders = None
     step = -1
-    if (folder / "genomes.npz").exists():
-        with np.load(folder / "genomes.npz") as g:
-            genomes, founders, step = g["genomes"][-1], g["founders"][-1], int(g["steps"][-1])
+    if (folder / "genomes.npy").exists() or (folder / "genomes.npz").exists():
+        g = load_genomes(folder, mmap=True)
+        if len(g["steps"]):
+            genomes, founders = np.array(g["genomes"][-1]), np.array(g["founders"][-1])
+            step = int(g["steps"][-1])
     try:
         from embodied.checkpoint import load_checkpoint
 
@@ -90,7 +93,7 @@ def load_run(folder: Path) -> Run:
     except ConfigError:
         pass
     if genomes is None:
-        raise ConfigError("RUN_DIR", str(folder), "a run folder with genomes.npz or a checkpoint")
+        raise ConfigError("RUN_DIR", str(folder), "a run folder with genomes.npy or a checkpoint")
     return Run(folder, sc, cfg, np.asarray(genomes, dtype=float), founders, step)
 
 

@@ -28,6 +28,14 @@ def test_throughput_script_runs_quickly(tmp_path):
         assert "rerun_slowdown" in row
 
 
+def test_snapshot_script_runs_and_refuses_bad_counts():
+    r = _script("snapshots.py", "--robots", "10", "--count", "5", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "10 robots, 5 snapshots: snapshot 1:" in r.stdout and "snapshot 5:" in r.stdout
+    r = _script("snapshots.py", "--count", "0", timeout=300)
+    assert r.returncode == 2 and "--count" in r.stderr
+
+
 def test_soak_short_version_keeps_invariants_and_memory_flat(tmp_path):
     out = tmp_path / "soak.json"
     args = ["--steps", "10000", "--robots", "100", "--json", str(out)]

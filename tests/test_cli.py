@@ -55,7 +55,7 @@ def test_script_runs_from_any_folder_and_writes_the_run_folder(tmp_path):
         "config.json",
         "metrics.csv",
         "receptions.csv",
-        "genomes.npz",
+        "genomes.npy",
         "summary.json",
         "recording.rrd",
         "checkpoint.pkl",
@@ -68,7 +68,7 @@ def test_script_runs_from_any_folder_and_writes_the_run_folder(tmp_path):
     assert [int(r["step"]) for r in rows] == [50, 100, 150, 200, 250, 300]
     assert set(COLUMNS) <= set(rows[0])
     assert "external_mean_lamp_distance" in rows[0]
-    g = np.load(out / "genomes.npz")
+    g = np.load(out / "genomes.npy")
     assert g["genomes"].shape[1:] == (8, 26)
     assert g["steps"][0] == 0 and g["steps"][-1] == 300
     s = json.loads((out / "summary.json").read_text())

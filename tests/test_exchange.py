@@ -420,7 +420,7 @@ def test_medea_selection_modes_pick_from_the_own_store(selection):
         assert src[0] == 2
 
 
-def test_lineage_in_genomes_npz_matches_the_accepted_receptions(tmp_path):
+def test_lineage_in_genomes_npy_matches_the_accepted_receptions(tmp_path):
     import csv
 
     from embodied.runner import RunOptions, run_scenario
@@ -430,7 +430,7 @@ def test_lineage_in_genomes_npz_matches_the_accepted_receptions(tmp_path):
     cfg = sc.config({"run.steps": 400, "robots.count": 12, "exchange.rate": 1.0})
     out = tmp_path / "run"
     run_scenario(sc, cfg, RunOptions(out=out, no_rrd=True, quiet=True))
-    g = np.load(out / "genomes.npz")
+    g = np.load(out / "genomes.npy")
     last: dict[tuple[int, int], tuple[int, int]] = {}
     with open(out / "receptions.csv", newline="") as f:
         for r in csv.DictReader(f):

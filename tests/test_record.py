@@ -1,5 +1,6 @@
-"""The recorder's files: genomes.npz grows one snapshot at a time without keeping earlier
-ones in memory; receptions.csv is written in chunks without work for the garbage collector."""
+"""The recorder's files: genomes.npy grows one record per snapshot, never rewriting the
+earlier ones or keeping them in memory; receptions.csv is written in chunks without work
+for the garbage collector."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ import pytest
 
 from embodied import Arena, build_config, record
 from embodied.config import ConfigError
-from embodied.record import Recorder, RunFolder, _rewrite_genomes
+from embodied.record import Recorder, RunFolder
+from embodied.snapshots import SnapshotFile, convert_npz, load_genomes, snapshot_dtype
 from embodied.world import World
 
 
@@ -52,7 +54,7 @@ def test_every_snapshot_is_on_disk_in_order(tmp_path):
     world.attach(rec)
     world.attach(copies)
     world.run(12)
-    with np.load(tmp_path / "run" / "genomes.npz") as g:
+    for g in (np.load(tmp_path / "run" / "genomes.npy"), load_genomes(tmp_path / "run", True)):
         assert g["steps"].tolist() == copies.steps == list(range(13))
         np.testing.assert_array_equal(g["genomes"], np.stack(copies.genomes))
         assert g["founders"].shape == g["sources"].shape == g["times"].shape
@@ -61,28 +63,105 @@ def test_every_snapshot_is_on_disk_in_order(tmp_path):
         assert (g["sources"][-1] >= 0).any(), "no gene moved; the lineage check is empty"
 
 
-def test_keep_cuts_back_to_a_prefix_and_refuses_a_short_file(tmp_path):
+def test_keep_cuts_back_to_a_prefix_and_refuses_a_short_or_foreign_file(tmp_path):
     world = _world(10, 5)
     rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
     world.attach(rec)
     world.run(5)
-    path = tmp_path / "run" / "genomes.npz"
-    with np.load(path) as g:
-        full = {k: g[k] for k in g.files}
-    _rewrite_genomes(path, 3)
-    with np.load(path) as g:
-        assert g["steps"].tolist() == [0, 1, 2]
-        np.testing.assert_array_equal(g["genomes"], full["genomes"][:3])
-        np.testing.assert_array_equal(g["times"], full["times"][:3])
-    with pytest.raises(ConfigError, match="genomes.npz"):
-        _rewrite_genomes(path, 4)
-    with np.load(path) as g:
-        assert g["steps"].tolist() == [0, 1, 2], "a refused rewrite must leave the file"
-    assert not path.with_name("genomes.tmp.npz").exists()
+    rec.close()
+    path = tmp_path / "run" / "genomes.npy"
+    full = np.load(path)
+    snaps = SnapshotFile(path)
+    snaps.keep([0, 1, 2])
+    snaps.close()
+    g = np.load(path)
+    assert g["steps"].tolist() == [0, 1, 2]
+    np.testing.assert_array_equal(g["genomes"], full["genomes"][:3])
+    np.testing.assert_array_equal(g["times"], full["times"][:3])
+    assert path.stat().st_size == 256 + 3 * g.dtype.itemsize
+    for steps in ([0, 1, 2, 3], [0, 1, 5]):
+        snaps = SnapshotFile(path)
+        with pytest.raises(ConfigError, match="genomes.npy"):
+            snaps.keep(steps)
+        snaps.close()
+        assert np.load(path)["steps"].tolist() == [0, 1, 2], "a refused cut must leave the file"
+    np.save(tmp_path / "plain.npy", np.zeros(3))
+    with pytest.raises(ConfigError, match="genomes.npy.*a file of genome snapshots"):
+        SnapshotFile(tmp_path / "plain.npy")
 
 
-def test_writing_a_snapshot_holds_one_snapshot_not_all(tmp_path, monkeypatch):
-    monkeypatch.setattr(record, "_CHUNK", 4096)
+def test_a_snapshot_writes_one_record_however_many_came_before(tmp_path, monkeypatch):
+    dtype = snapshot_dtype(30, 7)
+    snaps = SnapshotFile(tmp_path / "genomes.npy", dtype)
+    written: list[int] = []
+    real = snaps._f
+
+    class Counting:
+        def __getattr__(self, name):
+            return getattr(real, name)
+
+        def write(self, data):
+            written[-1] += memoryview(data).nbytes
+            return real.write(data)
+
+    monkeypatch.setattr(snaps, "_f", Counting())
+    ones = np.ones((30, 7))
+    for k in range(200):
+        written.append(0)
+        snaps.append(k, ones * k, ones, -ones, ones * k)
+    snaps.close()
+    # the record, then the header: the same at the 200th snapshot as at the first
+    assert set(written) == {dtype.itemsize + 256}
+    g = np.load(tmp_path / "genomes.npy", mmap_mode="r")
+    assert g["steps"].tolist() == list(range(200))
+    assert g["genomes"][150, 0, 0] == 150.0 and g["sources"][7, 3, 2] == -1
+
+
+def test_a_record_cut_short_by_a_crash_is_ignored_and_then_overwritten(tmp_path):
+    path = tmp_path / "genomes.npy"
+    snaps = SnapshotFile(path, snapshot_dtype(4, 3))
+    z = np.zeros((4, 3))
+    for k in range(3):
+        snaps.append(k, z + k, z, z, z)
+    snaps.close()
+    with open(path, "ab") as f:  # a record whose header update never happened
+        f.write(b"\x7f" * 100)
+    assert np.load(path)["steps"].tolist() == [0, 1, 2]
+    snaps = SnapshotFile(path)
+    snaps.append(3, z + 3, z, z, z)
+    snaps.close()
+    g = np.load(path)
+    assert g["steps"].tolist() == [0, 1, 2, 3]
+    assert (g["genomes"][3] == 3.0).all()
+    with open(path, "r+b") as f:  # a header that counts a record the disk never got
+        f.truncate(path.stat().st_size - 10)
+    assert SnapshotFile(path).count == 3
+
+
+def test_genomes_npz_of_an_older_run_converts_to_the_same_records(tmp_path):
+    world = _world(10, 6)
+    rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
+    world.attach(rec)
+    world.run(6)
+    rec.close()
+    new = np.load(tmp_path / "run" / "genomes.npy")
+    old = {name: np.ascontiguousarray(new[name]) for name in new.dtype.names}
+    old["founders"] = old["founders"].astype(np.int32)
+    np.savez(tmp_path / "genomes.npz", **old)
+    convert_npz(tmp_path / "genomes.npz", tmp_path / "converted.npy")
+    assert (tmp_path / "converted.npy").read_bytes() == (
+        tmp_path / "run" / "genomes.npy"
+    ).read_bytes()
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    (tmp_path / "genomes.npz").rename(legacy / "genomes.npz")
+    g = load_genomes(legacy)
+    np.testing.assert_array_equal(g["genomes"], old["genomes"])
+    with pytest.raises(ConfigError, match="genomes"):
+        load_genomes(tmp_path / "nowhere")
+
+
+def test_writing_a_snapshot_holds_one_snapshot_not_all(tmp_path):
     world = _world(200, 30)
     rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
     world.attach(rec)

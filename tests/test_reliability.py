@@ -26,7 +26,7 @@ SCRIPT = ROOT / "scenarios" / "phototaxis.py"
 
 
 def _files(folder: Path) -> dict[str, object]:
-    g = np.load(folder / "genomes.npz")
+    g = np.load(folder / "genomes.npy")
     return {
         "metrics": (folder / "metrics.csv").read_text(),
         "receptions": (folder / "receptions.csv").read_text(),
@@ -71,6 +71,35 @@ def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path, protocol):
     w.load_state_dict(a["world"])
     assert robot_gaps(w)[0].min() < 0.0
     assert whole.summary["genes_accepted"] > 0
+
+
+def test_run_recorded_with_genomes_npz_resumes_into_genomes_npy(tmp_path):
+    """A run folder from before genomes.npy (snapshots in genomes.npz) resumes exactly."""
+    sc = get_scenario("phototaxis")
+    over = {"run.steps": 300, "robots.count": 12, "record.genomes_every": 25}
+    cfg = sc.config({**over, "record.checkpoint_every": 100})
+    run_scenario(sc, cfg, RunOptions(out=tmp_path / "whole", no_rrd=True, quiet=True))
+    opts = {"no_rrd": True, "quiet": True}
+    run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", max_steps=200, **opts))
+    part = tmp_path / "part"
+    g = np.load(part / "genomes.npy")
+    np.savez(part / "genomes.npz", **{name: g[name] for name in g.dtype.names})
+    (part / "genomes.npy").unlink()
+    run_scenario(sc, cfg, RunOptions(out=part, resume=True, **opts))
+    assert not (part / "genomes.npz").exists()
+    assert _files(tmp_path / "whole") == _files(part)
+
+
+def test_resume_refuses_missing_or_foreign_genome_snapshots(tmp_path, capsys):
+    out = _finished_run(tmp_path)
+    snap = (out / "genomes.npy").read_bytes()
+    (out / "genomes.npy").unlink()
+    code = main(["run", "phototaxis", "--resume", str(out), "--steps", "400", "--no-rrd"])
+    assert code == 2 and "genomes.npy" in capsys.readouterr().err
+    (out / "genomes.npy").write_bytes(snap[:300])
+    code = main(["run", "phototaxis", "--resume", str(out), "--steps", "400", "--no-rrd"])
+    assert code == 2 and "genomes.npy" in capsys.readouterr().err
+    assert (out / "genomes.npy").read_bytes() == snap[:300], "a refused resume touched it"
 
 
 def _start(out: Path, *extra: str) -> subprocess.Popen[str]:

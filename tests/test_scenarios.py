@@ -50,7 +50,7 @@ def test_smoke_run_writes_a_complete_run_folder(tmp_path, name):
         "config.json",
         "metrics.csv",
         "receptions.csv",
-        "genomes.npz",
+        "genomes.npy",
         "summary.json",
         "recording.rrd",
     ):
@@ -64,7 +64,7 @@ def test_smoke_run_writes_a_complete_run_folder(tmp_path, name):
             float(r[k])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "completed"
-    g = np.load(out / "genomes.npz")
+    g = np.load(out / "genomes.npy")
     assert g["genomes"].shape[1] == cfg.robots.count
 
 

@@ -62,7 +62,7 @@ def test_ray_backend_gives_the_same_numbers(tmp_path):
     finally:
         ray.shutdown()
     assert _numbers(tmp_path / "local") == _numbers(tmp_path / "ray")
-    assert (tmp_path / "ray" / "runs" / "c000-r000" / "genomes.npz").exists()
+    assert (tmp_path / "ray" / "runs" / "c000-r000" / "genomes.npy").exists()
 
 
 def test_report_from_folders_alone_matches(tmp_path):

@@ -150,11 +150,11 @@ def test_bad_input_exits_2(tmp_path, capsys):
     run = _run(tmp_path)
     assert export_main([str(run), "--robot", "99", "--out", str(tmp_path / "x")]) == 2
     assert "robot id in [0, 5]" in capsys.readouterr().err
-    (run / "genomes.npz").unlink()
+    (run / "genomes.npy").unlink()
     for name in ("checkpoint.pkl", "checkpoint.pkl.prev"):
         (run / name).unlink(missing_ok=True)
     assert validate_main([str(run)]) == 2
-    assert "genomes.npz or a checkpoint" in capsys.readouterr().err
+    assert "genomes.npy or a checkpoint" in capsys.readouterr().err
     other = _run(tmp_path, "phototaxis", **{"controller.kind": "mlp"})
     doc = json.loads((other / "config.json").read_text())
     doc["config"]["controller"]["kind"] = "perceptron"  # genomes no longer fit
