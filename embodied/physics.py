@@ -75,6 +75,11 @@ class Physics:
     Attributes:
         space: the ``pymunk.Space``.
         n_robots, n_objects: body counts.
+        robot_rows, object_rows: each body's row in the batch buffers of ``space``.
+        cols: columns of angle, position, velocity and angular velocity in a
+            :meth:`fetch` record.
+        pos_rows: (rows, 2) positions to write, by batch row (every body's position as
+            read, then the corrected ones; see :meth:`positions_written`).
     """
 
     def __init__(
@@ -123,7 +128,7 @@ class Physics:
         self.n_objects = len(self.object_bodies)
         self._buf = pb.Buffer()
         self._out = pb.Buffer()
-        self._cols = np.array(_layout_columns(), dtype=np.int64)
+        self.cols = np.array(_layout_columns(), dtype=np.int64)
         self._map_rows()
 
     # ------------------------------------------------------------------ construction
@@ -187,9 +192,9 @@ class Physics:
         self.control_rows = np.array([crow[b.id] for b in self.control_bodies], dtype=np.intp)
         self._ctl_vel = np.zeros((len(crow), 3))
         self._out.set_float_buf(self._ctl_vel)
-        self._pos_all = np.zeros((self.n_rows, 2))
+        self.pos_rows = np.zeros((self.n_rows, 2))
         self._out_pos = pb.Buffer()
-        self._out_pos.set_float_buf(self._pos_all)
+        self._out_pos.set_float_buf(self.pos_rows)
         self._pending = False
 
     def _rows_of(self, space: pymunk.Space) -> dict[int, int]:
@@ -199,6 +204,13 @@ class Physics:
         return {int(v): i for i, v in enumerate(ids)}
 
     # ------------------------------------------------------------------ per step
+
+    def fetch(self) -> np.ndarray:
+        """Every body's state from one batch read: (rows, 6) angle, x, y, vx, vy, w (the
+        layout of :attr:`cols`), a view of the batch buffer valid until the next read."""
+        self._buf.clear()
+        pb.get_space_bodies(self.space, _READ, self._buf)
+        return np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(self.n_rows, 6)
 
     def read(
         self,
@@ -212,12 +224,9 @@ class Physics:
     ) -> None:
         """Copy every body's state into the world's arrays (one batch call); ``heading_cs``
         (N, 2) gets the cos and sin of each heading in the same pass."""
-        self._buf.clear()
-        pb.get_space_bodies(self.space, _READ, self._buf)
-        rec = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(self.n_rows, 6)
         _unpack(
-            rec,
-            self._cols,
+            self.fetch(),
+            self.cols,
             self.robot_rows,
             self.object_rows,
             pos,
@@ -227,16 +236,13 @@ class Physics:
             angvel,
             obj_pos,
             obj_angle,
-            self._pos_all,
+            self.pos_rows,
         )
 
-    def move(self, pos: np.ndarray, obj_pos: np.ndarray) -> None:
-        """Set robot and object positions (after :func:`separate_overlaps`).
-
-        The write is deferred to the next :meth:`drive`; :meth:`flush` sends it now
-        (before a checkpoint). Must follow :meth:`read`.
-        """
-        _scatter_rows(self._pos_all, self.robot_rows, pos, self.object_rows, obj_pos)
+    def positions_written(self) -> None:
+        """Corrected positions are in :attr:`pos_rows` (the world's step put them there
+        after the overlap projection): send them with the next :meth:`drive`, or with
+        :meth:`flush` before a checkpoint."""
         self._pending = True
 
     def flush(self) -> None:

@@ -138,10 +138,10 @@ class Scene:
         self.dyn_items = np.zeros(e, dtype=np.int64)
         self.nbr_start = np.zeros(e + 1, dtype=np.int64)
         self.nbr = np.zeros(max(16, 8 * e), dtype=np.int64)
-        self._pairs = np.zeros((self.nbr.shape[0] // 2 + 1, 2), dtype=np.int64)
-        self._counts = np.zeros(e, dtype=np.int64)
+        self.nbr_pairs = np.zeros((self.nbr.shape[0] // 2 + 1, 2), dtype=np.int64)
+        self.nbr_counts = np.zeros(e, dtype=np.int64)
         self._pack()
-        self._cell_scratch = np.zeros(e, dtype=np.int64)
+        self.cell_scratch = np.zeros(e, dtype=np.int64)
 
     def _pack(self) -> None:
         self.dynamic = (
@@ -168,18 +168,13 @@ class Scene:
     def update(self, pos: np.ndarray, obj_pos: np.ndarray, obj_angle: np.ndarray) -> None:
         """Move the dynamic entries to the bodies' current poses; rebuild grid and lists."""
         self.nudge(pos, obj_pos, obj_angle)
-        self._rebuild()
+        self.rebuild()
 
-    def rebuild(self, obj_pos: np.ndarray, obj_angle: np.ndarray) -> None:
-        """Rebuild grid and lists for centres already in place (after :meth:`nudge` and
-        the overlap projection); box edges are placed again from the poses."""
-        if self.box_objects.size:
-            _place_boxes(obj_pos, obj_angle, self.box_objects, self.box_local, self.dyn_seg)
-        self._rebuild()
-
-    def _rebuild(self) -> None:
+    def rebuild(self) -> None:
+        """Rebuild the dynamic grid and neighbour lists for the centres in place (grown
+        when the lists do not fit)."""
         build_point_grid(
-            self.dyn_circ[:, 0:2], self.dyn_meta, self.dyn_start, self.dyn_items, self._cell_scratch
+            self.dyn_circ[:, 0:2], self.dyn_meta, self.dyn_start, self.dyn_items, self.cell_scratch
         )
         while True:
             m = build_neighbour_list(
@@ -190,13 +185,13 @@ class Scene:
                 self.reach,
                 self.nbr_start,
                 self.nbr,
-                self._counts,
-                self._pairs,
+                self.nbr_counts,
+                self.nbr_pairs,
             )
             if m >= 0:
                 break
             self.nbr = np.zeros(2 * (-1 - m), dtype=np.int64)
-            self._pairs = np.zeros((self.nbr.shape[0] // 2 + 1, 2), dtype=np.int64)
+            self.nbr_pairs = np.zeros((self.nbr.shape[0] // 2 + 1, 2), dtype=np.int64)
             self._pack()
 
 

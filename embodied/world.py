@@ -51,11 +51,16 @@ from embodied.controllers import make_controller
 from embodied.draws import IntegerBlocks, NormalBlocks
 from embodied.energy import energy_step
 from embodied.exchange import ReceptionLog, make_protocol
-from embodied.floor import Floor
-from embodied.geometry import heading_cos_sin, point_segment_distance
+from embodied.floor import Floor, floor_under
+from embodied.geometry import (
+    build_neighbour_list,
+    build_point_grid,
+    heading_cos_sin,
+    point_segment_distance,
+)
 from embodied.performance import Percepts, make_measure
-from embodied.physics import Physics, separate_overlaps
-from embodied.raycast import Scene
+from embodied.physics import Physics, _scatter_rows, _unpack, separate_overlaps
+from embodied.raycast import Scene, _place_boxes
 from embodied.sensors import INPUT_GROUPS, Sensors
 
 __all__ = ["STREAMS", "InputGroup", "NumericalError", "Observer", "Streams", "World"]
@@ -422,13 +427,26 @@ class World:
         )
 
     def _physics(self) -> None:
-        self.physics.step(self.dt, self.cfg.run.substeps)
-        self._read_bodies()
-        sc = self.scene
-        # the lists built at the end of the last step (with the skin) still hold every
-        # pair that can touch now, so only the positions are refreshed before separating
-        sc.nudge(self.pos, self.obj_pos, self.obj_angle)
-        sep = (
+        ph, sc, f = self.physics, self.scene, self.floor
+        ph.step(self.dt, self.cfg.run.substeps)
+        moved, m = _settle(
+            ph.fetch(),
+            ph.cols,
+            ph.robot_rows,
+            ph.object_rows,
+            self.pos,
+            self.heading,
+            self.heading_cs,
+            self.vel,
+            self.angvel,
+            self.obj_pos,
+            self.obj_angle,
+            ph.pos_rows,
+            sc.n_boundary,
+            sc.static,
+            sc.dynamic,
+            sc.box_objects,
+            sc.box_local,
             self._inv_mass,
             self._slop,
             self._sep_iters,
@@ -436,13 +454,20 @@ class World:
             self._work,
             self.sensors.gap,
             self._far,
+            sc.cell_scratch,
+            sc.reach,
+            sc.nbr_counts,
+            sc.nbr_pairs,
+            (f.shape, f.par, f.poly_start, f.poly, f.grey, f.kind, f.station_of_zone),
+            f.base_grey,
+            self.grey,
+            self.powered,
+            self.station,
         )
-        if separate_overlaps(self.n, sc.n_boundary, sc.static, sc.dynamic, *sep) > 0.0:
-            self.pos[:] = sc.dyn_circ[: self.n, 0:2]
-            self.obj_pos[:] = sc.dyn_circ[self.n :, 0:2]
-            self.physics.move(self.pos, self.obj_pos)
-        sc.rebuild(self.obj_pos, self.obj_angle)
-        self.floor.under(self.pos, self.grey, self.powered, self.station)
+        if moved:
+            ph.positions_written()
+        if m < 0:
+            sc.rebuild()
 
     def _after_physics(self) -> None:
         heading_cos_sin(self.heading, self.heading_cs)
@@ -607,6 +632,118 @@ class World:
         self.time = self.step_index * self.dt
         self.total_sent, self.total_heard, self.total_accepted = (int(x) for x in sc["totals"])
         self._after_physics()
+
+
+@nb.njit(cache=True)
+def _settle(
+    rec,
+    cols,
+    robot_rows,
+    object_rows,
+    pos,
+    heading,
+    cs,
+    vel,
+    angvel,
+    obj_pos,
+    obj_angle,
+    pos_all,
+    n_boundary,
+    static,
+    dynamic,
+    box_objects,
+    box_local,
+    inv_mass,
+    slop,
+    iterations,
+    touched,
+    work,
+    gap,
+    far,
+    cell_scratch,
+    reach,
+    counts,
+    pairs,
+    floor,
+    base_grey,
+    grey,
+    powered,
+    station,
+):  # pragma: no cover
+    """Everything between pymunk's step and the energy phase, in one compiled call.
+
+    Unpacks the batch read ``rec`` into the world's arrays, moves the scene's entries to
+    the new poses (the neighbour lists of the last step, built with the skin, still hold
+    every pair that can touch), projects overlaps apart (:func:`separate_overlaps`) and,
+    if anything moved, copies the corrected centres back and into the deferred position
+    write, rebuilds the scene's grid and neighbour lists and reads the floor under every
+    robot. The same kernels as :meth:`Physics.read`, :meth:`Scene.nudge`,
+    :meth:`Scene.update` and :meth:`Floor.under` call in turn; as one call it saves
+    their dispatch (each passes 5 to 20 arrays) and the Python between them.
+
+    Returns:
+        (moved, m): whether the projection moved a body (the position write is then
+        pending) and the neighbour-list count (< 0: the list was too small; then
+        :meth:`Scene.rebuild` grows it and builds again).
+    """
+    _unpack(
+        rec,
+        cols,
+        robot_rows,
+        object_rows,
+        pos,
+        heading,
+        cs,
+        vel,
+        angvel,
+        obj_pos,
+        obj_angle,
+        pos_all,
+    )
+    circ, dseg = dynamic[0], dynamic[2]
+    meta, start, items, nstart, nbr = dynamic[3], dynamic[4], dynamic[5], dynamic[7], dynamic[8]
+    n = pos.shape[0]
+    m_obj = obj_pos.shape[0]
+    for i in range(n):
+        circ[i, 0] = pos[i, 0]
+        circ[i, 1] = pos[i, 1]
+    for k in range(m_obj):
+        circ[n + k, 0] = obj_pos[k, 0]
+        circ[n + k, 1] = obj_pos[k, 1]
+    if box_objects.shape[0]:
+        _place_boxes(obj_pos, obj_angle, box_objects, box_local, dseg)
+    sep = separate_overlaps(
+        n, n_boundary, static, dynamic, inv_mass, slop, iterations, touched, work, gap, far
+    )
+    moved = sep > 0.0
+    if moved:
+        for i in range(n):
+            pos[i, 0] = circ[i, 0]
+            pos[i, 1] = circ[i, 1]
+        for k in range(m_obj):
+            obj_pos[k, 0] = circ[n + k, 0]
+            obj_pos[k, 1] = circ[n + k, 1]
+        _scatter_rows(pos_all, robot_rows, pos, object_rows, obj_pos)
+    if box_objects.shape[0]:
+        _place_boxes(obj_pos, obj_angle, box_objects, box_local, dseg)
+    build_point_grid(circ[:, 0:2], meta, start, items, cell_scratch)
+    m = build_neighbour_list(circ, meta, start, items, reach, nstart, nbr, counts, pairs)
+    shape, par, poly_start, poly, zone_grey, kind, station_of_zone = floor
+    floor_under(
+        pos,
+        shape,
+        par,
+        poly_start,
+        poly,
+        zone_grey,
+        kind,
+        station_of_zone,
+        base_grey,
+        grey,
+        powered,
+        station,
+    )
+    return moved, m
 
 
 @nb.njit(cache=True)

@@ -167,3 +167,20 @@ def test_restored_world_with_stations_continues_as_the_one_it_was_saved_from():
         saved.step()
         fresh.step()
     assert state_hash(fresh) == state_hash(saved)
+
+
+def test_step_grows_full_neighbour_lists_and_stays_identical():
+    """The step's compiled settle phase reports a neighbour list that did not fit; the
+    scene then grows it, and the run is the one with room from the start."""
+    roomy = make_world(40, arena_for(40, cover=0.3))
+    tight = make_world(40, arena_for(40, cover=0.3))
+    sc = tight.scene
+    used = int(sc.nbr_start[-1])
+    sc.nbr = sc.nbr[:used].copy()  # exactly the lists of now: the first new pair overflows
+    sc.nbr_pairs = np.zeros((used // 2 + 1, 2), dtype=np.int64)
+    sc._pack()
+    for _ in range(30):
+        roomy.step()
+        tight.step()
+    assert tight.scene.nbr.size > used
+    assert state_hash(tight) == state_hash(roomy)
