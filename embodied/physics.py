@@ -78,6 +78,8 @@ class Physics:
         robot_rows, object_rows: each body's row in the batch buffers of ``space``.
         cols: columns of angle, position, velocity and angular velocity in a
             :meth:`fetch` record.
+        ctl_vel: (rows, 3) velocity (vx, vy, w) of each control body by batch row of the
+            control space (``control_rows`` maps robots to rows), sent by :meth:`send`.
         pos_rows: (rows, 2) positions to write, by batch row (every body's position as
             read, then the corrected ones; see :meth:`positions_written`).
     """
@@ -190,8 +192,8 @@ class Physics:
         self.object_rows = np.array([row[b.id] for b in self.object_bodies], dtype=np.intp)
         crow = self._rows_of(self.controls)
         self.control_rows = np.array([crow[b.id] for b in self.control_bodies], dtype=np.intp)
-        self._ctl_vel = np.zeros((len(crow), 3))
-        self._out.set_float_buf(self._ctl_vel)
+        self.ctl_vel = np.zeros((len(crow), 3))
+        self._out.set_float_buf(self.ctl_vel)
         self.pos_rows = np.zeros((self.n_rows, 2))
         self._out_pos = pb.Buffer()
         self._out_pos.set_float_buf(self.pos_rows)
@@ -254,7 +256,12 @@ class Physics:
     def drive(self, cs: np.ndarray, v: np.ndarray, w: np.ndarray) -> None:
         """Set every control body's velocity: forward speed v (m/s) and turn rate w (rad/s)
         along the headings whose cos and sin are ``cs`` (N, 2); send deferred positions."""
-        _pack_drive(self._ctl_vel, self.control_rows, cs, v, w)
+        _pack_drive(self.ctl_vel, self.control_rows, cs, v, w)
+        self.send()
+
+    def send(self) -> None:
+        """Write the control bodies' velocities in :attr:`ctl_vel` (one batch call) and
+        any deferred positions."""
         pb.set_space_bodies(self.controls, _WRITE, self._out)
         self.flush()
 

@@ -400,11 +400,8 @@ class Sensors:
                 light_out,
             )
 
-    def ground_noise(self, grey: np.ndarray, out: np.ndarray) -> None:
-        """Ground sensor reading: floor grey level plus the noise :meth:`sense` drew, clipped
-        to [0, 1]."""
-        sd = self.cfg.sensors.ground.noise_sd
-        if sd > 0:
-            np.clip(grey + sd * self._ground_noise, 0.0, 1.0, out=out)
-        else:
-            out[:] = grey
+    def ground_noise_row(self) -> np.ndarray:
+        """(N,) this step's standard normals for the ground sensor, drawn by :meth:`sense`
+        (zeros without ground noise); the world adds ``sensors.ground.noise_sd`` times
+        them to the floor's grey level."""
+        return self._ground_noise

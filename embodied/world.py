@@ -59,7 +59,7 @@ from embodied.geometry import (
     point_segment_distance,
 )
 from embodied.performance import Percepts, make_measure
-from embodied.physics import Physics, _scatter_rows, _unpack, separate_overlaps
+from embodied.physics import Physics, _pack_drive, _scatter_rows, _unpack, separate_overlaps
 from embodied.raycast import Scene, _place_boxes
 from embodied.sensors import INPUT_GROUPS, Sensors
 
@@ -219,13 +219,6 @@ class World:
         self.ground = np.zeros(n)
         self.battery_level = np.zeros(n)
         self.contact = np.zeros(n)
-        self._groups = {
-            "ir": self.ir,
-            "light": self.light,
-            "ground": self.ground,
-            "battery": self.battery_level,
-            "contact": self.contact,
-        }
 
         self.controller = make_controller(cfg.controller, names)
         c = self.controller
@@ -324,6 +317,17 @@ class World:
                 )
             spans[group] = (start, len(names))
         self.input_spans = spans
+        # built-in groups by their index in INPUT_GROUPS (filled by _percepts_to_inputs),
+        # the scenario's groups by name (computed in Python after them)
+        self._spans = np.array(
+            [
+                (INPUT_GROUPS.index(g), a, b)
+                for g, (a, b) in spans.items()
+                if g in INPUT_GROUPS and g not in self.extra_groups
+            ],
+            dtype=np.int64,
+        ).reshape(-1, 3)
+        self._extra_spans = [(g, ab) for g, ab in spans.items() if g in self.extra_groups]
         return tuple(names)
 
     # ------------------------------------------------------------------ observers
@@ -374,21 +378,27 @@ class World:
             self.contact,
             self.streams["sensor_noise"],
         )
-        self.sensors.ground_noise(self.grey, self.ground)
-        np.divide(self.battery, self.cfg.energy.capacity, out=self.battery_level)
-        _ground_speed(self.vel, self.heading_cs, self.cfg.robot.max_speed, self.speed)
-        self._gather_inputs()
-
-    def _gather_inputs(self) -> None:
-        for name, (a, b) in self.input_spans.items():
-            if name in self.extra_groups:
-                self.inputs[:, a:b] = self.extra_groups[name].compute(self.percepts)
-                continue
-            src = self._groups[name]
-            if src.ndim == 1:
-                self.inputs[:, a] = src
-            else:
-                self.inputs[:, a:b] = src
+        s = self.sensors
+        _percepts_to_inputs(
+            self.grey,
+            s.ground_noise_row(),
+            self.cfg.sensors.ground.noise_sd,
+            self.ground,
+            self.battery,
+            self.cfg.energy.capacity,
+            self.battery_level,
+            self.vel,
+            self.heading_cs,
+            self.cfg.robot.max_speed,
+            self.speed,
+            self.ir,
+            self.light,
+            self.contact,
+            self._spans,
+            self.inputs,
+        )
+        for name, (a, b) in self._extra_spans:
+            self.inputs[:, a:b] = self.extra_groups[name].compute(self.percepts)
 
     def _decide(self) -> None:
         self.controller.act(self.genome, self.inputs, self.ctrl_state, self.commands)
@@ -398,8 +408,8 @@ class World:
         if sd > 0:
             row = self._motor_blocks.advance(self.streams["motor_noise"])
             self._wheel_noise = self._wheel_noise_rows[row]
-        robot = self.cfg.robot
-        _drive_speeds(
+        robot, ph = self.cfg.robot, self.physics
+        _drive(
             self.commands,
             self.alive,
             self._wheel_noise,
@@ -409,10 +419,14 @@ class World:
             self.wheels,
             self._v,
             self._w,
+            self.measure.needs_odometry,
+            self.odometry,
+            self.dt,
+            ph.ctl_vel,
+            ph.control_rows,
+            self.heading_cs,
         )
-        if self.measure.needs_odometry:
-            _odometry(self.odometry, self._v, self._w, self.dt)
-        self.physics.drive(self.heading_cs, self._v, self._w)
+        ph.send()
 
     def _read_bodies(self) -> None:
         """Poses, velocities and heading cos/sin from pymunk into the world's arrays."""
@@ -747,6 +761,87 @@ def _settle(
 
 
 @nb.njit(cache=True)
+def _percepts_to_inputs(
+    grey,
+    ground_noise,
+    ground_sd,
+    ground,
+    battery,
+    capacity,
+    battery_level,
+    vel,
+    cs,
+    top,
+    speed,
+    ir,
+    light,
+    contact,
+    spans,
+    inputs,
+):  # pragma: no cover
+    """The percepts the sensors do not fill, then the controller inputs of the built-in
+    groups, in one pass.
+
+    ``ground`` is the floor's grey level plus ``ground_sd`` times the drawn noise, clipped
+    to [0, 1]; ``battery_level`` the charge over ``capacity``; ``speed`` the ground speed
+    along the heading over the top speed, clipped to [-1, 1]. ``spans`` (K, 3) holds, for
+    each built-in group in the input layout, its index in ``INPUT_GROUPS`` (ir, light,
+    ground, battery, contact) and its first and last column.
+    """
+    n = grey.shape[0]
+    for i in range(n):
+        if ground_sd > 0.0:
+            ground[i] = min(1.0, max(0.0, grey[i] + ground_sd * ground_noise[i]))
+        else:
+            ground[i] = grey[i]
+        battery_level[i] = battery[i] / capacity
+        v = (vel[i, 0] * cs[i, 0] + vel[i, 1] * cs[i, 1]) / top
+        speed[i] = min(1.0, max(-1.0, v))
+    for q in range(spans.shape[0]):
+        g, a, b = spans[q, 0], spans[q, 1], spans[q, 2]
+        for i in range(n):
+            if g == 0:
+                for c in range(a, b):
+                    inputs[i, c] = ir[i, c - a]
+            elif g == 1:
+                for c in range(a, b):
+                    inputs[i, c] = light[i, c - a]
+            elif g == 2:
+                inputs[i, a] = ground[i]
+            elif g == 3:
+                inputs[i, a] = battery_level[i]
+            else:
+                inputs[i, a] = contact[i]
+
+
+@nb.njit(cache=True)
+def _drive(
+    commands,
+    alive,
+    noise,
+    sd,
+    top,
+    wheel_base,
+    wheels,
+    v,
+    w,
+    odometry,
+    odo,
+    dt,
+    ctl_vel,
+    control_rows,
+    cs,
+):  # pragma: no cover
+    """Wheel speeds from the commands (:func:`_drive_speeds`), dead reckoning if the
+    performance measure needs it, and every control body's velocity into the batch rows
+    :meth:`Physics.send` writes (forward speed v along the heading, turn rate w)."""
+    _drive_speeds(commands, alive, noise, sd, top, wheel_base, wheels, v, w)
+    if odometry:
+        _odometry(odo, v, w, dt)
+    _pack_drive(ctl_vel, control_rows, cs, v, w)
+
+
+@nb.njit(cache=True)
 def _drive_speeds(commands, alive, noise, sd, top, wheel_base, wheels, v, w):  # pragma: no cover
     """Noisy wheel speeds (fraction of top speed) and the body's v (m/s), w (rad/s); the
     commands of robots that are not alive are zeroed first (multiplied by 0, as numpy's
@@ -761,13 +856,6 @@ def _drive_speeds(commands, alive, noise, sd, top, wheel_base, wheels, v, w):  #
         wheels[i, 1] = right
         v[i] = 0.5 * (left + right) * top
         w[i] = (right - left) * top / wheel_base
-
-
-@nb.njit(cache=True)
-def _ground_speed(vel, cs, top, out):  # pragma: no cover
-    for i in range(vel.shape[0]):
-        v = (vel[i, 0] * cs[i, 0] + vel[i, 1] * cs[i, 1]) / top
-        out[i] = min(1.0, max(-1.0, v))
 
 
 @nb.njit(cache=True)
