@@ -63,12 +63,18 @@ def test_every_snapshot_is_on_disk_in_order(tmp_path):
         assert (g["sources"][-1] >= 0).any(), "no gene moved; the lineage check is empty"
 
 
-def test_keep_cuts_back_to_a_prefix_and_refuses_a_short_or_foreign_file(tmp_path):
-    world = _world(10, 5)
-    rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
+def _recorded(folder, n: int, steps: int) -> World:
+    """A finished run of ``steps`` steps recorded into ``folder``, files closed."""
+    world = _world(n, steps)
+    rec = Recorder(RunFolder(folder), world.cfg)
     world.attach(rec)
-    world.run(5)
+    world.run(steps)
     rec.close()
+    return world
+
+
+def test_keep_cuts_back_to_a_prefix_and_refuses_a_short_or_foreign_file(tmp_path):
+    _recorded(tmp_path / "run", 10, 5)
     path = tmp_path / "run" / "genomes.npy"
     full = np.load(path)
     snaps = SnapshotFile(path)
@@ -139,11 +145,7 @@ def test_a_record_cut_short_by_a_crash_is_ignored_and_then_overwritten(tmp_path)
 
 
 def test_genomes_npz_of_an_older_run_converts_to_the_same_records(tmp_path):
-    world = _world(10, 6)
-    rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
-    world.attach(rec)
-    world.run(6)
-    rec.close()
+    _recorded(tmp_path / "run", 10, 6)
     new = np.load(tmp_path / "run" / "genomes.npy")
     old = {name: np.ascontiguousarray(new[name]) for name in new.dtype.names}
     old["founders"] = old["founders"].astype(np.int32)
