@@ -226,7 +226,7 @@ class Physics:
     ) -> None:
         """Copy every body's state into the world's arrays (one batch call); ``heading_cs``
         (N, 2) gets the cos and sin of each heading in the same pass."""
-        _unpack(
+        unpack_bodies(
             self.fetch(),
             self.cols,
             self.robot_rows,
@@ -256,7 +256,7 @@ class Physics:
     def drive(self, cs: np.ndarray, v: np.ndarray, w: np.ndarray) -> None:
         """Set every control body's velocity: forward speed v (m/s) and turn rate w (rad/s)
         along the headings whose cos and sin are ``cs`` (N, 2); send deferred positions."""
-        _pack_drive(self.ctl_vel, self.control_rows, cs, v, w)
+        pack_drive(self.ctl_vel, self.control_rows, cs, v, w)
         self.send()
 
     def send(self) -> None:
@@ -298,9 +298,11 @@ class Physics:
 
 
 @nb.njit(cache=True)
-def _unpack(
+def unpack_bodies(
     rec, cols, robot_rows, object_rows, pos, heading, cs, vel, angvel, obj_pos, obj_angle, pos_all
 ):  # pragma: no cover
+    """A batch record (:meth:`Physics.fetch`) into the world's robot and object arrays,
+    the cos and sin of each heading, and every body's position into ``pos_all``."""
     ca, cp, cv, cw = cols[0], cols[1], cols[2], cols[3]
     for i in range(robot_rows.shape[0]):
         r = robot_rows[i]
@@ -324,7 +326,8 @@ def _unpack(
 
 
 @nb.njit(cache=True)
-def _scatter_rows(out, robot_rows, pos, object_rows, obj_pos):  # pragma: no cover
+def scatter_rows(out, robot_rows, pos, object_rows, obj_pos):  # pragma: no cover
+    """Robot and object positions into their batch rows of ``out``."""
     for i in range(robot_rows.shape[0]):
         out[robot_rows[i], 0] = pos[i, 0]
         out[robot_rows[i], 1] = pos[i, 1]
@@ -334,7 +337,9 @@ def _scatter_rows(out, robot_rows, pos, object_rows, obj_pos):  # pragma: no cov
 
 
 @nb.njit(cache=True)
-def _pack_drive(ctl_vel, control_rows, cs, v, w):  # pragma: no cover
+def pack_drive(ctl_vel, control_rows, cs, v, w):  # pragma: no cover
+    """Each control body's velocity (v along the heading ``cs``, turn rate w) into its
+    batch row."""
     for i in range(control_rows.shape[0]):
         r = control_rows[i]
         ctl_vel[r, 0] = v[i] * cs[i, 0]

@@ -163,7 +163,7 @@ class Scene:
         if obj_pos.shape[0]:
             self.dyn_circ[n:, 0:2] = obj_pos
             if self.box_objects.size:
-                _place_boxes(obj_pos, obj_angle, self.box_objects, self.box_local, self.dyn_seg)
+                place_boxes(obj_pos, obj_angle, self.box_objects, self.box_local, self.dyn_seg)
 
     def update(self, pos: np.ndarray, obj_pos: np.ndarray, obj_angle: np.ndarray) -> None:
         """Move the dynamic entries to the bodies' current poses; rebuild grid and lists."""
@@ -202,7 +202,9 @@ def _convex(v: np.ndarray) -> bool:
 
 
 @nb.njit(cache=True)
-def _place_boxes(obj_pos, obj_angle, box_objects, box_local, out_seg):  # pragma: no cover
+def place_boxes(obj_pos, obj_angle, box_objects, box_local, out_seg):  # pragma: no cover
+    """World-frame edges of each movable box (four per box, from its corners in its own
+    frame ``box_local``) at its pose."""
     for b in range(box_objects.shape[0]):
         k = box_objects[b]
         c = math.cos(obj_angle[k])

@@ -78,11 +78,13 @@ def load_run(folder: Path) -> Run:
         ) from None
     genomes = founders = None
     step = -1
-    if (folder / "genomes.npy").exists() or (folder / "genomes.npz").exists():
+    try:
         g = load_genomes(folder, mmap=True)
-        if len(g["steps"]):
-            genomes, founders = np.array(g["genomes"][-1]), np.array(g["founders"][-1])
-            step = int(g["steps"][-1])
+    except ConfigError:
+        g = None  # missing or unreadable: the checkpoint below may still have genomes
+    if g is not None and len(g["steps"]):
+        genomes, founders = np.array(g["genomes"][-1]), np.array(g["founders"][-1])
+        step = int(g["steps"][-1])
     try:
         from embodied.checkpoint import load_checkpoint
 

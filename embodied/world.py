@@ -59,8 +59,8 @@ from embodied.geometry import (
     point_segment_distance,
 )
 from embodied.performance import Percepts, make_measure
-from embodied.physics import Physics, _pack_drive, _scatter_rows, _unpack, separate_overlaps
-from embodied.raycast import Scene, _place_boxes
+from embodied.physics import Physics, pack_drive, scatter_rows, separate_overlaps, unpack_bodies
+from embodied.raycast import Scene, place_boxes
 from embodied.sensors import INPUT_GROUPS, Sensors
 
 __all__ = ["STREAMS", "InputGroup", "NumericalError", "Observer", "Streams", "World"]
@@ -196,7 +196,16 @@ class World:
         self._sep_iters = 64
         self._touched = np.zeros((len(self._inv_mass), 2), dtype=np.bool_)
         self._work = np.zeros((2, len(self._inv_mass)), dtype=np.int64)
-        self.floor = Floor(arena)
+        self.floor = f = Floor(arena)
+        self._floor_zones = (
+            f.shape,
+            f.par,
+            f.poly_start,
+            f.poly,
+            f.grey,
+            f.kind,
+            f.station_of_zone,
+        )
 
         self.sensors = Sensors(cfg, n, self.streams["sensor_variation"])
         skin = 2.2 * cfg.robot.max_speed * cfg.run.dt + 0.002
@@ -441,7 +450,7 @@ class World:
         )
 
     def _physics(self) -> None:
-        ph, sc, f = self.physics, self.scene, self.floor
+        ph, sc = self.physics, self.scene
         ph.step(self.dt, self.cfg.run.substeps)
         moved, m = _settle(
             ph.fetch(),
@@ -472,8 +481,8 @@ class World:
             sc.reach,
             sc.nbr_counts,
             sc.nbr_pairs,
-            (f.shape, f.par, f.poly_start, f.poly, f.grey, f.kind, f.station_of_zone),
-            f.base_grey,
+            self._floor_zones,
+            self.floor.base_grey,
             self.grey,
             self.powered,
             self.station,
@@ -700,7 +709,7 @@ def _settle(
         pending) and the neighbour-list count (< 0: the list was too small; then
         :meth:`Scene.rebuild` grows it and builds again).
     """
-    _unpack(
+    unpack_bodies(
         rec,
         cols,
         robot_rows,
@@ -725,7 +734,7 @@ def _settle(
         circ[n + k, 0] = obj_pos[k, 0]
         circ[n + k, 1] = obj_pos[k, 1]
     if box_objects.shape[0]:
-        _place_boxes(obj_pos, obj_angle, box_objects, box_local, dseg)
+        place_boxes(obj_pos, obj_angle, box_objects, box_local, dseg)
     sep = separate_overlaps(
         n, n_boundary, static, dynamic, inv_mass, slop, iterations, touched, work, gap, far
     )
@@ -737,9 +746,9 @@ def _settle(
         for k in range(m_obj):
             obj_pos[k, 0] = circ[n + k, 0]
             obj_pos[k, 1] = circ[n + k, 1]
-        _scatter_rows(pos_all, robot_rows, pos, object_rows, obj_pos)
+        scatter_rows(pos_all, robot_rows, pos, object_rows, obj_pos)
     if box_objects.shape[0]:
-        _place_boxes(obj_pos, obj_angle, box_objects, box_local, dseg)
+        place_boxes(obj_pos, obj_angle, box_objects, box_local, dseg)
     build_point_grid(circ[:, 0:2], meta, start, items, cell_scratch)
     m = build_neighbour_list(circ, meta, start, items, reach, nstart, nbr, counts, pairs)
     shape, par, poly_start, poly, zone_grey, kind, station_of_zone = floor
@@ -838,7 +847,7 @@ def _drive(
     _drive_speeds(commands, alive, noise, sd, top, wheel_base, wheels, v, w)
     if odometry:
         _odometry(odo, v, w, dt)
-    _pack_drive(ctl_vel, control_rows, cs, v, w)
+    pack_drive(ctl_vel, control_rows, cs, v, w)
 
 
 @nb.njit(cache=True)

@@ -71,6 +71,21 @@ def test_frozen_validation_changes_no_genome(tmp_path):
     assert cfg.exchange.protocol == "none" and cfg.exchange.mutation_rate == 0.0
 
 
+def test_load_run_takes_the_last_snapshot_or_the_checkpoint_when_it_is_unreadable(tmp_path):
+    from embodied.checkpoint import load_checkpoint
+    from embodied.validate import load_run
+
+    folder = _run(tmp_path)
+    g = np.load(folder / "genomes.npy")
+    run = load_run(folder)
+    assert run.step == 300 == int(g["steps"][-1])
+    np.testing.assert_array_equal(run.genomes, g["genomes"][-1])
+    (folder / "genomes.npy").write_bytes(b"not a snapshot file")
+    run = load_run(folder)
+    _, payload = load_checkpoint(folder)
+    np.testing.assert_array_equal(run.genomes, payload["world"]["arrays"]["genome"])
+
+
 def _load_standalone(path: Path):
     spec = importlib.util.spec_from_file_location("exported_controller", path)
     mod = importlib.util.module_from_spec(spec)
