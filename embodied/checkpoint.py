@@ -1,8 +1,10 @@
 """Checkpoints: the complete state of a run in one verified file.
 
 Layout: a magic line, one line of JSON header (format version, package version, step,
-payload length and SHA-256), then the payload, a pickle of the world's
-:meth:`~embodied.world.World.state_dict`, the recorder's offsets and the run's identity.
+payload length and SHA-256), then the payload: a pickle of the world's
+:meth:`~embodied.world.World.state_dict` at the run's last sync point (see
+:mod:`embodied.runner`), the step count and state hash the replay from it must reach,
+the genomes at the checkpoint's step, the recorder's offsets and the run's identity.
 Writing goes to a temporary file that is fsynced, then the current checkpoint becomes
 ``checkpoint.pkl.prev`` and the new one takes its name, so a complete checkpoint exists
 at every instant. Loading checks the magic, format, version, length and hash before it
@@ -27,9 +29,11 @@ __all__ = ["FORMAT", "MAGIC", "CheckpointError", "load_checkpoint", "save_checkp
 
 MAGIC = b"EMBODIED-CHECKPOINT\n"
 # 2: genome snapshots in genomes.npz only; 3: unused noise rows in the state; 4: unused
-# station draws too (a format 3 checkpoint has none left, so it still resumes exactly)
-FORMAT = 4
-READABLE = (3, 4)
+# station draws too (a format 3 checkpoint has none left, so it still resumes exactly);
+# 5: the state of the last sync point, the steps since and the state hash (the runner
+# replays them); 3 and 4 hold the state at their step and still resume from it
+FORMAT = 5
+READABLE = (3, 4, 5)
 
 
 class CheckpointError(ConfigError):
@@ -104,7 +108,8 @@ def read_checkpoint(path: Path) -> tuple[dict[str, Any], bytes]:
     if header.get("format") not in READABLE:
         raise CheckpointError(
             path,
-            f"checkpoint format {' or '.join(map(str, READABLE))} (found {header.get('format')})",
+            f"checkpoint format {', '.join(map(str, READABLE[:-1]))} or {READABLE[-1]} "
+            f"(found {header.get('format')})",
         )
     version = str(header.get("package_version"))
     if not _compatible(version):

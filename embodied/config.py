@@ -105,6 +105,13 @@ class RunConfig:
     seed: int = param(0, lo=0, hi=2**63 - 1, doc="root seed of every random stream")
     dt: float = param(0.1, unit="s", lo=0.0, lo_open=True, hi=1.0, doc="control period")
     substeps: int = param(1, lo=1, hi=64, doc="physics substeps per control step")
+    resync_every: int = param(
+        10_000,
+        lo=1,
+        doc="steps between the points where the physics space is rebuilt from its own "
+        "saved state; results depend on it, not on checkpoints or stops (a resume "
+        "replays at most this many steps)",
+    )
 
 
 @dataclass(frozen=True)

@@ -5,11 +5,17 @@ sweep calls it once per run. It checks everything it can before any work starts 
 output folder, write probe, checkpoint), then steps the world with the recorder,
 progress and (optionally) rerun observers attached.
 
-Checkpoints (``record.checkpoint_every`` steps, and at the end) hold the complete state.
-Because a pymunk space restored from a pickle diverges slightly from the live one once
-contacts exist (DESIGN.md section 3), the live run itself continues from the state it
-just wrote, restored from the checkpoint's bytes; a resumed run therefore equals the
-uninterrupted run bit for bit.
+A pymunk space restored from a pickle diverges slightly from the live one once contacts
+exist (DESIGN.md section 3: the restored space rebuilds its collision tree in another
+order, so the solver visits the contacts in another order). So every
+``run.resync_every`` steps (and only then) the live run rebuilds its own state from its
+saved bytes, and those *sync points* depend on the step count alone, never on
+checkpoints or stops. A checkpoint (``record.checkpoint_every`` steps, at a stop and at
+the end) holds the state of the last sync point (or none: the world as built, before
+the first one), the number of steps since, and the hash of the state it stands for; a
+resume rebuilds that state, replays those steps without observers, checks the hash and
+carries on. A run resumed from any checkpoint therefore equals the uninterrupted run bit
+for bit, whatever ``record.checkpoint_every`` is and wherever the run was stopped.
 
 SIGINT and SIGTERM stop the run at the end of the current step: every file is flushed,
 a final checkpoint written, and the exit status is 130 or 143. An exception leaves
@@ -29,7 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from embodied.checkpoint import load_checkpoint, save_checkpoint
+from embodied.check import state_hash
+from embodied.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from embodied.config import Config, ConfigError
 from embodied.progress import Progress
 from embodied.record import Recorder, RunFolder
@@ -122,7 +129,7 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
     payload = None
     if opts.resume:
         folder = RunFolder(out, resume=True)
-        _, payload = load_checkpoint(folder.path)
+        header, payload = load_checkpoint(folder.path)
     else:
         folder = RunFolder(out, force=opts.force)
     try:
@@ -143,8 +150,16 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
                 str(out),
                 f"a run of {scenario.name} (this one is {payload['scenario']})",
             )
-        world.load_state_dict(payload["world"])
         recorder.restore(payload["recorder"])
+        replay = header["step"] - payload.get("sync_step", header["step"])
+        if replay:
+            _say(
+                opts,
+                f"replaying {replay} steps from the sync point at step {header['step'] - replay}",
+            )
+        sync = _resume_world(world, header, payload, folder)
+    else:
+        sync = _Sync(None, 0)
     steps = cfg.run.steps
     if opts.max_steps is not None:
         steps = min(steps, world.step_index + opts.max_steps)
@@ -180,8 +195,11 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
         with _signals(stop):
             while world.step_index < steps and stop.signum is None:
                 world.step()
-                if every and world.step_index % every == 0 and world.step_index < steps:
-                    _checkpoint(world, recorder, scenario, folder, restore=True)
+                t = world.step_index
+                if t % cfg.run.resync_every == 0:
+                    sync = _resync(world)
+                if every and t % every == 0 and t < steps:
+                    _checkpoint(world, recorder, scenario, folder, sync)
     except NumericalError as exc:
         status, error, code = "failed", str(exc), 1
     except Exception as exc:  # a crash: keep files readable, record what happened
@@ -195,7 +213,7 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
         try:
             for obs in observers:
                 obs.on_end(world)
-            _checkpoint(world, recorder, scenario, folder, restore=False)
+            _checkpoint(world, recorder, scenario, folder, sync)
         except Exception as exc:
             status, error, code = "failed", f"{type(exc).__name__}: {exc}", 1
             traceback.print_exc()
@@ -222,18 +240,69 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
     return RunResult(code, folder.path, summary)
 
 
+@dataclass
+class _Sync:
+    """The last sync point: the world's pickled state there (None: the world as built,
+    at step 0) and its step."""
+
+    data: bytes | None
+    step: int
+
+
+def _resync(world: World) -> _Sync:
+    """A sync point: the world continues from its own state, saved and restored."""
+    data = pickle.dumps(world.state_dict(), protocol=pickle.HIGHEST_PROTOCOL)
+    world.load_state_dict(pickle.loads(data))
+    return _Sync(data, world.step_index)
+
+
 def _checkpoint(
-    world: World, recorder: Recorder, scenario: Scenario, folder: RunFolder, restore: bool
+    world: World, recorder: Recorder, scenario: Scenario, folder: RunFolder, sync: _Sync
 ) -> None:
     recorder.flush()
     payload = {
         "scenario": scenario.name,
-        "world": world.state_dict(),
+        "sync_state": sync.data,
+        "sync_step": sync.step,
+        "state_hash": state_hash(world),
+        "genome": world.genome.copy(),
+        "gene_founder": world.gene_founder.copy(),
         "recorder": recorder.offsets(),
     }
-    data = save_checkpoint(folder.path, payload, world.step_index)
-    if restore:
-        world.load_state_dict(pickle.loads(data)["world"])
+    save_checkpoint(folder.path, payload, world.step_index)
+
+
+def _resume_world(
+    world: World, header: dict[str, Any], payload: dict[str, Any], folder: RunFolder
+) -> _Sync:
+    """Bring a freshly built world to the checkpoint's step; returns the last sync point.
+
+    A checkpoint of format 5 gives the last sync point and the steps since, which are
+    replayed (no observer sees them) and checked against the saved state hash. Formats 3
+    and 4 hold the state at the checkpoint itself, as their runs continued from it.
+
+    Raises:
+        CheckpointError: the replay does not reach the saved state (another version of
+            the code or of a library, or another platform).
+    """
+    if "world" in payload:
+        world.load_state_dict(payload["world"])
+        return _Sync(
+            pickle.dumps(payload["world"], protocol=pickle.HIGHEST_PROTOCOL), header["step"]
+        )
+    data = payload["sync_state"]
+    if data is not None:
+        world.load_state_dict(pickle.loads(data))
+    while world.step_index < header["step"]:
+        world.step()
+    if state_hash(world) != payload["state_hash"]:
+        raise CheckpointError(
+            folder / "checkpoint.pkl",
+            f"a checkpoint whose {header['step'] - payload['sync_step']} steps since its sync "
+            f"point at step {payload['sync_step']} replay to the saved state (they did not: "
+            "written by other code, libraries or hardware?)",
+        )
+    return _Sync(data, payload["sync_step"])
 
 
 def _next_part(path: Path) -> Path:

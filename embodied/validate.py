@@ -90,7 +90,8 @@ def load_run(folder: Path) -> Run:
 
         header, payload = load_checkpoint(folder)
         if header["step"] > step:
-            arrays = payload["world"]["arrays"]
+            # format 5 keeps the genomes of its own step; older ones the whole state
+            arrays = payload if "genome" in payload else payload["world"]["arrays"]
             genomes, founders, step = arrays["genome"], arrays["gene_founder"], header["step"]
     except ConfigError:
         pass

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import pickle
 import signal
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from hypothesis import strategies as st
 from embodied.check import robot_gaps
 from embodied.checkpoint import MAGIC, load_checkpoint
 from embodied.cli import main
+from embodied.config import ConfigError
 from embodied.runner import RunOptions, run_scenario
 from embodied.scenario import get_scenario
 
@@ -38,25 +40,35 @@ def _files(folder: Path) -> dict[str, object]:
     }
 
 
+def _phototaxis_40(protocol: str = "pgta", **over):
+    sc = get_scenario("phototaxis")
+    return sc, sc.config(
+        {
+            "run.steps": 600,
+            "robots.count": 40,
+            "arena.scale_with_robots": False,
+            "exchange.protocol": protocol,
+            "record.every": 50,
+            "record.checkpoint_every": 200,
+            "run.resync_every": 300,
+            "record.receptions": "all",
+            "exchange.medea.lifetime": 150,
+            **over,
+        }
+    )
+
+
 @pytest.mark.parametrize("protocol", ["pgta", "medea"])
 def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path, protocol):
-    sc = get_scenario("phototaxis")
-    over = {
-        "run.steps": 600,
-        "robots.count": 40,
-        "arena.scale_with_robots": False,
-        "exchange.protocol": protocol,
-        "record.every": 50,
-        "record.checkpoint_every": 200,
-        "record.receptions": "all",
-        "exchange.medea.lifetime": 150,
-    }
-    cfg = sc.config(over)
+    sc, cfg = _phototaxis_40(protocol)
     whole = run_scenario(sc, cfg, RunOptions(out=tmp_path / "whole", no_rrd=True, quiet=True))
+    # stopped between checkpoints (200, 400) and 50 steps after a sync point (300)
     part = run_scenario(
-        sc, cfg, RunOptions(out=tmp_path / "part", no_rrd=True, quiet=True, max_steps=400)
+        sc, cfg, RunOptions(out=tmp_path / "part", no_rrd=True, quiet=True, max_steps=350)
     )
-    assert part.summary["steps"] == 400
+    assert part.summary["steps"] == 350
+    header, stopped = load_checkpoint(tmp_path / "part")
+    assert (header["step"], stopped["sync_step"]) == (350, 300)
     again = run_scenario(
         sc, cfg, RunOptions(out=tmp_path / "part", resume=True, no_rrd=True, quiet=True)
     )
@@ -64,13 +76,33 @@ def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path, protocol):
     assert _files(tmp_path / "whole") == _files(tmp_path / "part")
     _, a = load_checkpoint(tmp_path / "whole")
     _, b = load_checkpoint(tmp_path / "part")
-    for k, v in a["world"]["arrays"].items():
-        np.testing.assert_array_equal(v, b["world"]["arrays"][k], err_msg=k)
+    assert a["state_hash"] == b["state_hash"]
+    np.testing.assert_array_equal(a["genome"], b["genome"])
     # contacts were present: the bit-identity is not a contact-free special case
     w = sc.world(cfg)
-    w.load_state_dict(a["world"])
-    assert robot_gaps(w)[0].min() < 0.0
+    w.load_state_dict(pickle.loads(a["sync_state"]))
+    assert w.step_index == 600 and robot_gaps(w)[0].min() < 0.0
     assert whole.summary["genes_accepted"] > 0
+
+
+def test_checkpoint_cadence_does_not_change_the_run(tmp_path):
+    sc, every_200 = _phototaxis_40()
+    _, end_only = _phototaxis_40(**{"record.checkpoint_every": 0})
+    run_scenario(sc, every_200, RunOptions(out=tmp_path / "a", no_rrd=True, quiet=True))
+    run_scenario(sc, end_only, RunOptions(out=tmp_path / "b", no_rrd=True, quiet=True))
+    assert _files(tmp_path / "a") == _files(tmp_path / "b")
+
+
+def test_replay_that_misses_the_saved_state_is_refused(tmp_path, capsys):
+    from embodied import checkpoint
+
+    sc, cfg = _phototaxis_40(**{"run.steps": 360})
+    run_scenario(sc, cfg, RunOptions(out=tmp_path / "r", no_rrd=True, quiet=True, max_steps=350))
+    header, payload = load_checkpoint(tmp_path / "r")
+    payload["state_hash"] = "0" * 64  # what other code or hardware would replay to
+    checkpoint.save_checkpoint(tmp_path / "r", payload, header["step"])
+    with pytest.raises(ConfigError, match="replay to the saved state"):
+        run_scenario(sc, cfg, RunOptions(out=tmp_path / "r", resume=True, no_rrd=True, quiet=True))
 
 
 def test_run_recorded_with_genomes_npz_resumes_into_genomes_npy(tmp_path):
@@ -102,27 +134,29 @@ def test_resume_refuses_missing_or_foreign_genome_snapshots(tmp_path, capsys):
     assert (out / "genomes.npy").read_bytes() == snap[:300], "a refused resume touched it"
 
 
+def _command(out: Path, steps: int, *extra: str) -> list[str]:
+    """The phototaxis script with 10 robots, checkpoints every 300 steps, rows every 100."""
+    return [
+        sys.executable,
+        str(SCRIPT),
+        "--steps",
+        str(steps),
+        "--robots",
+        "10",
+        "--no-rrd",
+        "--out",
+        str(out),
+        "--set",
+        "record.checkpoint_every=300",
+        "--set",
+        "record.every=100",
+        *extra,
+    ]
+
+
 def _start(out: Path, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [
-            sys.executable,
-            str(SCRIPT),
-            "--steps",
-            "1000000",
-            "--robots",
-            "10",
-            "--no-rrd",
-            "--out",
-            str(out),
-            "--set",
-            "record.checkpoint_every=300",
-            "--set",
-            "record.every=100",
-            *extra,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+        _command(out, 1_000_000, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
 
 
@@ -180,6 +214,14 @@ def test_signal_stops_cleanly_and_resumes(tmp_path, sig, code):
     )
     assert r.returncode == 0, r.stderr
     _check_rows(out, stopped + 450)
+    # the same run, never stopped: the signal came at an arbitrary step, between
+    # checkpoints, yet the resumed run is this one bit for bit
+    whole = tmp_path / "whole"
+    cmd = _command(whole, stopped + 450, "--quiet")
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    for name in ("metrics.csv", "receptions.csv"):
+        assert (whole / name).read_text() == (out / name).read_text(), name
 
 
 def test_sigkill_resumes_from_last_checkpoint_without_duplicate_rows(tmp_path):
@@ -276,7 +318,7 @@ def test_damaged_or_incompatible_checkpoint_is_rejected_and_nothing_is_touched(
         "flip": "corrupted",
         "truncate": "truncated",
         "version": "99.0.0",
-        "format": "checkpoint format 3 or 4 (found 2)",
+        "format": "checkpoint format 3, 4 or 5 (found 2)",
         "magic": "bad magic",
     }[damage] in err
     assert _snapshot(out) == before

@@ -83,7 +83,7 @@ def test_load_run_takes_the_last_snapshot_or_the_checkpoint_when_it_is_unreadabl
     (folder / "genomes.npy").write_bytes(b"not a snapshot file")
     run = load_run(folder)
     _, payload = load_checkpoint(folder)
-    np.testing.assert_array_equal(run.genomes, payload["world"]["arrays"]["genome"])
+    np.testing.assert_array_equal(run.genomes, payload["genome"])
 
 
 def _load_standalone(path: Path):
