@@ -105,6 +105,29 @@ def test_replay_that_misses_the_saved_state_is_refused(tmp_path, capsys):
         run_scenario(sc, cfg, RunOptions(out=tmp_path / "r", resume=True, no_rrd=True, quiet=True))
 
 
+def test_format_4_checkpoint_resumes_from_its_own_step(tmp_path, monkeypatch):
+    """A checkpoint of the previous layout (the whole state at its step) still resumes."""
+    from embodied import checkpoint
+
+    sc, cfg = _phototaxis_40()
+    run_scenario(sc, cfg, RunOptions(out=tmp_path / "r", no_rrd=True, quiet=True, max_steps=350))
+    header, new = load_checkpoint(tmp_path / "r")
+    world = sc.world(cfg)
+    world.load_state_dict(pickle.loads(new["sync_state"]))
+    for _ in range(header["step"] - new["sync_step"]):
+        world.step()
+    old = {"scenario": new["scenario"], "world": world.state_dict(), "recorder": new["recorder"]}
+    monkeypatch.setattr(checkpoint, "FORMAT", 4)
+    checkpoint.save_checkpoint(tmp_path / "r", old, header["step"])
+    monkeypatch.undo()
+    again = run_scenario(
+        sc, cfg, RunOptions(out=tmp_path / "r", resume=True, no_rrd=True, quiet=True)
+    )
+    assert again.exit_code == 0 and again.summary["steps"] == 600
+    rows = [int(r["step"]) for r in csv.DictReader((tmp_path / "r" / "metrics.csv").open())]
+    assert rows == list(range(50, 601, 50))
+
+
 def test_run_recorded_with_genomes_npz_resumes_into_genomes_npy(tmp_path):
     """A run folder from before genomes.npy (snapshots in genomes.npz) resumes exactly."""
     sc = get_scenario("phototaxis")
