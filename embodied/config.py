@@ -444,10 +444,11 @@ def _allowed_text(meta: Mapping[str, Any], tp: Any) -> str:
     right = ")" if meta.get("hi_open") else "]"
     lo_s = "-inf" if lo is None else f"{lo:g}"
     hi_s = "inf" if hi is None else f"{hi:g}"
+    art = "an" if kind[0] in "aeiou" else "a"
     if lo is not None and hi is None:
         op = ">" if meta.get("lo_open") else ">="
-        return f"a {kind} {op} {lo_s}{unit}"
-    return f"a {kind} in {left}{lo_s}, {hi_s}{right}{unit}"
+        return f"{art} {kind} {op} {lo_s}{unit}"
+    return f"{art} {kind} in {left}{lo_s}, {hi_s}{right}{unit}"
 
 
 def _type_name(tp: Any) -> str:
