@@ -341,20 +341,39 @@ def cast_ir_rays(
             from ``out_dist`` with ``weights``, ``ray_a``, ``ray_b``: done here, it skips a
             second pass over the distances and the sensors that see nothing.
 
-    The loops run candidate by candidate, then sensor, then ray: a robot has about one
+    The loops run candidate by candidate, then over the rays: a robot has about one
     candidate, so sensor-major loops spent their time leaving loops of zero or one
     candidate (measured: 255 -> about 200 us at 1,000 robots in the step, same output).
+    A robot or cylinder candidate is tested against all S * K rays in one loop without
+    branches (each ray's window test is a mask): which sensor sees which candidate is a
+    branch the CPU cannot predict, and the loop vectorises (measured in the step at
+    1,000 robots: 257-266 -> 188-197 us, every reading bit for bit the same).
     """
     st_seg, st_circ = static[0], static[1]
     circ, seg_start, dseg = dynamic[0], dynamic[1], dynamic[2]
     n = pos.shape[0]
     s_count = mount_cs.shape[0]
     k_count = ray_cs.shape[1]
-    # this robot's sensor windows and rays in world coordinates
-    win = np.empty((s_count, 4))
-    ray = np.empty((s_count, k_count, 4))
-    best = np.empty((s_count, k_count))
-    seen = np.empty(s_count, dtype=np.bool_)
+    r_count = s_count * k_count
+    # this robot's rays (ray r = s * k_count + k) in world coordinates, each with its
+    # sensor's window (outward normal, centre) beside it, one row per coordinate
+    ray = np.empty((4, r_count))
+    win = np.empty((4, r_count))
+    best = np.empty(r_count)
+    seen = np.empty(r_count, dtype=np.bool_)
+    # the robot-frame mount and direction of every ray, flat, so that placing the rays
+    # is one loop over all of them
+    local = np.empty((5, r_count))
+    for s in range(s_count):
+        for k in range(k_count):
+            r = s * k_count + k
+            local[0, r] = mount_cs[s, 0]
+            local[1, r] = mount_cs[s, 1]
+            local[2, r] = ray_cs[s, k, 0]
+            local[3, r] = ray_cs[s, k, 1]
+            local[4, r] = weights[k] if ray_response else 0.0
+    part = np.empty(r_count)
+    flat = out_dist.reshape(n, r_count)
     far = max_range + _PULLBACK
     for i in range(n):
         s0, s1 = s_start[i], s_start[i + 1]
@@ -370,24 +389,23 @@ def cast_ir_rays(
         py = pos[i, 1]
         ch = cs[i, 0]
         sh = cs[i, 1]
-        for s in range(s_count):
-            mx = ch * mount_cs[s, 0] - sh * mount_cs[s, 1]
-            my = sh * mount_cs[s, 0] + ch * mount_cs[s, 1]
+        for r in range(r_count):
+            mx = ch * local[0, r] - sh * local[1, r]
+            my = sh * local[0, r] + ch * local[1, r]
             wx = px + body_r * mx
             wy = py + body_r * my
-            win[s, 0] = mx
-            win[s, 1] = my
-            win[s, 2] = wx
-            win[s, 3] = wy
-            seen[s] = False
-            for k in range(k_count):
-                dx = ch * ray_cs[s, k, 0] - sh * ray_cs[s, k, 1]
-                dy = sh * ray_cs[s, k, 0] + ch * ray_cs[s, k, 1]
-                ray[s, k, 0] = wx - _PULLBACK * dx
-                ray[s, k, 1] = wy - _PULLBACK * dy
-                ray[s, k, 2] = dx
-                ray[s, k, 3] = dy
-                best[s, k] = far
+            dx = ch * local[2, r] - sh * local[3, r]
+            dy = sh * local[2, r] + ch * local[3, r]
+            ray[0, r] = wx - _PULLBACK * dx
+            ray[1, r] = wy - _PULLBACK * dy
+            ray[2, r] = dx
+            ray[3, r] = dy
+            win[0, r] = mx
+            win[1, r] = my
+            win[2, r] = wx
+            win[3, r] = wy
+            best[r] = far
+            seen[r] = False
         # candidate by candidate: a sensor tests the candidates in front of its window
         # and within range, each ray keeps its nearest hit (a minimum: order-free)
         for q in range(d0, d1):
@@ -398,60 +416,76 @@ def cast_ir_rays(
             rr = rj + far
             e0 = seg_start[j]
             e1 = seg_start[j + 1]
+            if e1 == e0:
+                # every ray at once, without branches (selects), so the loop vectorises:
+                # the same arithmetic as geometry.ray_circle, masked by the window test
+                for r in range(r_count):
+                    cx = cx0 - win[2, r]
+                    cy = cy0 - win[3, r]
+                    skip = (cx * win[0, r] + cy * win[1, r] < -rj) | (cx * cx + cy * cy > rr * rr)
+                    fx = ray[0, r] - cx0
+                    fy = ray[1, r] - cy0
+                    c = fx * fx + fy * fy - rj * rj
+                    b = fx * ray[2, r] + fy * ray[3, r]
+                    disc = b * b - c
+                    t = -b - math.sqrt(max(disc, 0.0))
+                    t = INF if (b > 0.0) | (disc < 0.0) else t
+                    t = 0.0 if c <= 0.0 else t
+                    t = INF if skip else t
+                    best[r] = min(best[r], t)
+                    seen[r] = seen[r] | (not skip)
+                continue
             for s in range(s_count):
-                cx = cx0 - win[s, 2]
-                cy = cy0 - win[s, 3]
-                if cx * win[s, 0] + cy * win[s, 1] < -rj or cx * cx + cy * cy > rr * rr:
+                r0 = s * k_count
+                cx = cx0 - win[2, r0]
+                cy = cy0 - win[3, r0]
+                if cx * win[0, r0] + cy * win[1, r0] < -rj or cx * cx + cy * cy > rr * rr:
                     continue
-                seen[s] = True
-                for k in range(k_count):
-                    ox, oy, dx, dy = ray[s, k, 0], ray[s, k, 1], ray[s, k, 2], ray[s, k, 3]
-                    if e1 == e0:
-                        t = ray_circle(ox, oy, dx, dy, cx0, cy0, rj)
-                    else:
-                        t = INF
-                        for e in range(e0, e1):
-                            ax, ay, bx, by = dseg[e, 0], dseg[e, 1], dseg[e, 2], dseg[e, 3]
-                            t = min(t, ray_segment(ox, oy, dx, dy, ax, ay, bx, by))
-                    best[s, k] = min(best[s, k], t)
+                for r in range(r0, r0 + k_count):
+                    seen[r] = True
+                    ox, oy, dx, dy = ray[0, r], ray[1, r], ray[2, r], ray[3, r]
+                    t = INF
+                    for e in range(e0, e1):
+                        ax, ay, bx, by = dseg[e, 0], dseg[e, 1], dseg[e, 2], dseg[e, 3]
+                        t = min(t, ray_segment(ox, oy, dx, dy, ax, ay, bx, by))
+                    best[r] = min(best[r], t)
         for q in range(s0, s1):
             item = s_items[q]
             for s in range(s_count):
-                wx = win[s, 2]
-                wy = win[s, 3]
+                r0 = s * k_count
+                wx = win[2, r0]
+                wy = win[3, r0]
                 if item >= 0:
                     ax, ay = st_seg[item, 0], st_seg[item, 1]
                     bx, by = st_seg[item, 2], st_seg[item, 3]
                     if point_segment_distance(wx, wy, ax, ay, bx, by) > far:
                         continue
-                    seen[s] = True
-                    for k in range(k_count):
-                        ox, oy, dx, dy = ray[s, k, 0], ray[s, k, 1], ray[s, k, 2], ray[s, k, 3]
-                        best[s, k] = min(best[s, k], ray_segment(ox, oy, dx, dy, ax, ay, bx, by))
+                    for r in range(r0, r0 + k_count):
+                        seen[r] = True
+                        ox, oy, dx, dy = ray[0, r], ray[1, r], ray[2, r], ray[3, r]
+                        best[r] = min(best[r], ray_segment(ox, oy, dx, dy, ax, ay, bx, by))
                 else:
                     j = -1 - item
                     cx0, cy0, rj = st_circ[j, 0], st_circ[j, 1], st_circ[j, 2]
                     if math.hypot(cx0 - wx, cy0 - wy) > rj + far:
                         continue
-                    seen[s] = True
-                    for k in range(k_count):
-                        ox, oy, dx, dy = ray[s, k, 0], ray[s, k, 1], ray[s, k, 2], ray[s, k, 3]
-                        best[s, k] = min(best[s, k], ray_circle(ox, oy, dx, dy, cx0, cy0, rj))
-        for s in range(s_count):
-            if not seen[s]:
+                    for r in range(r0, r0 + k_count):
+                        seen[r] = True
+                        ox, oy, dx, dy = ray[0, r], ray[1, r], ray[2, r], ray[3, r]
+                        best[r] = min(best[r], ray_circle(ox, oy, dx, dy, cx0, cy0, rj))
+        # a sensor that saw nothing reads max_range on every ray and 0; each ray's share
+        # of the ray-model reading is 0 at max_range (adding it changes no sum)
+        for r in range(r_count):
+            d = min(max_range, max(0.0, best[r] - _PULLBACK))
+            d = d if seen[r] else max_range
+            flat[i, r] = d
+            dd = max(d, 1e-4)
+            part[r] = local[4, r] * max(0.0, ray_a / (dd * dd) + ray_b) if d < max_range else 0.0
+        if ray_response:
+            for s in range(s_count):
+                v = 0.0
                 for k in range(k_count):
-                    out_dist[i, s, k] = max_range
-                if ray_response:
-                    out_raw[i, s] = 0.0
-                continue
-            v = 0.0
-            for k in range(k_count):
-                d = min(max_range, max(0.0, best[s, k] - _PULLBACK))
-                out_dist[i, s, k] = d
-                if ray_response and d < max_range:
-                    d = max(d, 1e-4)
-                    v += weights[k] * max(0.0, ray_a / (d * d) + ray_b)
-            if ray_response:
+                    v += part[s * k_count + k]
                 out_raw[i, s] = min(1.0, v)
 
 
