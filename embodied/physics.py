@@ -399,7 +399,14 @@ def separate_overlaps(
             touched[work[cur, q], cur] = False
         n_work[cur] = 0
         if it > 0:
-            work[prev, : n_work[prev]].sort()
+            # insertion sort: the lists are short (tens of bodies) and nearly in order
+            for a in range(1, n_work[prev]):
+                v = work[prev, a]
+                b = a - 1
+                while b >= 0 and work[prev, b] > v:
+                    work[prev, b + 1] = work[prev, b]
+                    b -= 1
+                work[prev, b + 1] = v
         for step in range(e_count if it == 0 else n_work[prev]):
             i = step if it == 0 else work[prev, step]
             if seg_start[i + 1] > seg_start[i]:
@@ -459,10 +466,11 @@ def separate_overlaps(
             circ[i, 1] = py
             if i >= n_robots:
                 continue
+            first = it == 0
             for kk in range(nstart[i], nstart[i + 1]):
                 j = nbr[kk]
-                if j < n_robots and j < i and it == 0:
-                    continue
+                # the first pass sees each robot pair once, from its lower index
+                lower = (j < n_robots) & (j < i) & first
                 px = circ[i, 0]
                 py = circ[i, 1]
                 s0 = seg_start[j]
@@ -472,8 +480,9 @@ def separate_overlaps(
                     qy = py - circ[j, 1]
                     q2 = qx * qx + qy * qy
                     reach = ri + circ[j, 2] - slop
-                    # clearly apart: the sqrt below would give push <= 0 (margin for rounding)
-                    if q2 > 1.000001 * reach * reach:
+                    # clearly apart: the sqrt below would give push <= 0 (margin for rounding);
+                    # one branch for both tests
+                    if lower | (q2 > 1.000001 * reach * reach):
                         continue
                     d = math.sqrt(q2)
                     push = reach - d
@@ -482,6 +491,8 @@ def separate_overlaps(
                     nxv = qx / d
                     nyv = qy / d
                 else:
+                    if lower:
+                        continue
                     best = math.inf
                     nxv = 0.0
                     nyv = 0.0
