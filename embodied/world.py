@@ -878,7 +878,26 @@ def _odometry(odo, v, w, dt):  # pragma: no cover
 
 @nb.njit(cache=True)
 def _first_nonfinite(pos, heading, commands, battery, performance, genome):  # pragma: no cover
+    """(field, robot) of the first non-finite value in robot order, or (-1, -1).
+
+    A count of non-finite values first, in loops without branches that vectorise; the
+    robot-by-robot scan runs only if that count is not zero.
+    """
     n = pos.shape[0]
+    bad = 0
+    for i in range(n):
+        bad += not math.isfinite(pos[i, 0])
+        bad += not math.isfinite(pos[i, 1])
+        bad += not math.isfinite(heading[i])
+        bad += not math.isfinite(commands[i, 0])
+        bad += not math.isfinite(commands[i, 1])
+        bad += not math.isfinite(battery[i])
+        bad += not math.isfinite(performance[i])
+    flat = genome.reshape(-1)
+    for k in range(flat.shape[0]):
+        bad += not math.isfinite(flat[k])
+    if bad == 0:
+        return -1, -1
     for i in range(n):
         if not (math.isfinite(pos[i, 0]) and math.isfinite(pos[i, 1])):
             return 0, i

@@ -99,6 +99,23 @@ def test_numerical_guard_reports_robot_and_step():
         w.step()
 
 
+def test_numerical_guard_reports_the_first_robot_and_field_in_robot_order():
+    from embodied.world import _first_nonfinite
+
+    w = make_world(6)
+    w.step()
+    arrays = (w.pos, w.heading, w.commands, w.battery, w.performance, w.genome)
+    assert _first_nonfinite(*[a.copy() for a in arrays]) == (-1, -1)
+    pos, heading, commands, battery, performance, genome = (a.copy() for a in arrays)
+    genome[4, -1] = np.inf
+    heading[5] = np.nan
+    assert _first_nonfinite(pos, heading, commands, battery, performance, genome) == (5, 4)
+    performance[2] = -np.inf
+    assert _first_nonfinite(pos, heading, commands, battery, performance, genome) == (4, 2)
+    pos[2, 1] = np.nan
+    assert _first_nonfinite(pos, heading, commands, battery, performance, genome) == (0, 2)
+
+
 def test_state_dict_round_trip_continues_identically():
     a = make_world(20, **{"run.seed": 9})
     for _ in range(50):
