@@ -1,46 +1,170 @@
-"""Random draws for the step: the same numbers as numpy's, drawn in fewer, larger calls.
+"""Random draws for the step: numpy's numbers, drawn inside compiled loops.
 
-numpy's ``Generator.standard_normal(out=...)`` costs about 11 ns a number on our 2-core
-machines; numba's implementation of the same Generator method (the same ziggurat on the
-same bit generator state) costs about 4 ns, but passing a Generator into a compiled
-function costs about 10 us. :func:`fill_standard_normal` therefore calls numba for
-batches of :data:`NUMBA_FROM` numbers or more and numpy below; both leave the generator
-in the same state, so the choice never changes a run (``tests/test_draws.py``).
+numpy's ``Generator.standard_normal(out=...)`` costs about 11 ns a number and
+``Generator.random(out=...)`` about 5 ns on our 2-core machines; numba's implementation
+of the same methods (the same ziggurat, the same calls into the bit generator) costs
+about 3 ns. Passing a Generator into a compiled function, though, costs 7 to 10 us,
+because numba rebuilds the bit generator's ctypes interface on every call.
+:func:`bitgen_handle` reads that interface once per bit generator (its state address
+and the addresses of its ``next_*`` functions) into a small integer array, and the
+kernels here rebuild numba's Generator from it (``_generator``), for about 0.3 us a
+call. The numbers and the generator state they leave are exactly numpy's
+(``tests/test_draws.py``). As with numba's own Generator support, the bit generator's
+lock is not taken: the step is single-threaded.
 """
 
 from __future__ import annotations
 
+import ctypes
+from typing import Any
+
 import numba as nb
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
-__all__ = ["BLOCK", "NUMBA_FROM", "IntegerBlocks", "NormalBlocks", "fill_standard_normal"]
+__all__ = [
+    "BLOCK",
+    "NUMBA_FROM",
+    "Draws",
+    "IntegerBlocks",
+    "NormalBlocks",
+    "bitgen_handle",
+    "fill_standard_normal",
+    "fill_uniform",
+]
 
 NUMBA_FROM = 3000
+"""A step that needs this many numbers or more draws them every step (:class:`NormalBlocks`)."""
 BLOCK = 8192
+"""Smaller steps draw at least this many numbers at a time, for up to 64 steps."""
+
+_BIT_GENERATOR = types.NumPyRandomBitGeneratorType("bit_generator")
+_HANDLE_FIELDS = 5
+
+
+@intrinsic
+def _generator(typingctx, handle):  # pragma: no cover
+    """numba's Generator value for the bit generator whose :func:`bitgen_handle` is
+    ``handle`` (int64 [state, next_uint64, next_uint32, next_double, bitgen_t]); it
+    holds no reference, so the handle's owner must keep the bit generator alive."""
+    if not (isinstance(handle, types.Array) and handle.dtype == types.int64):
+        return None
+    sig = types.npy_rng(handle)
+
+    def codegen(context, builder, signature, args):
+        arr = context.make_array(signature.args[0])(context, builder, args[0])
+        field = [builder.load(cgutils.gep(builder, arr.data, k)) for k in range(_HANDLE_FIELDS)]
+        bg = cgutils.create_struct_proxy(_BIT_GENERATOR)(context, builder)
+        bg.state_address = field[0]
+        bg.state = field[0]
+        bg.fnptr_next_uint64 = field[1]
+        bg.fnptr_next_uint32 = field[2]
+        bg.fnptr_next_double = field[3]
+        bg.bit_generator = field[4]
+        gen = cgutils.create_struct_proxy(types.npy_rng)(context, builder)
+        gen.bit_generator = bg._getvalue()
+        return gen._getvalue()
+
+    return sig, codegen
 
 
 @nb.njit(cache=True)
-def _fill(rng, flat):  # pragma: no cover
+def _fill_normal(handle, flat):  # pragma: no cover
+    rng = _generator(handle)
     for i in range(flat.shape[0]):
         flat[i] = rng.standard_normal()
 
 
+@nb.njit(cache=True)
+def _fill_uniform(handle, flat):  # pragma: no cover
+    rng = _generator(handle)
+    for i in range(flat.shape[0]):
+        flat[i] = rng.random()
+
+
+_HANDLES: dict[int, tuple[Any, np.ndarray]] = {}
+
+
+def bitgen_handle(rng: np.random.Generator) -> np.ndarray:
+    """The int64 handle of ``rng``'s bit generator for the kernels here (cached; the
+    cache keeps the bit generator alive, so its id, the key, is not reused)."""
+    bg = rng.bit_generator
+    hit = _HANDLES.get(id(bg))
+    if hit is not None and hit[0] is bg:
+        return hit[1]
+    if len(_HANDLES) >= 1024:
+        _HANDLES.clear()
+    c = bg.ctypes
+
+    def address(fn: Any) -> int:
+        return int(ctypes.cast(fn, ctypes.c_void_p).value)
+
+    handle = np.array(
+        [
+            c.state_address,
+            address(c.next_uint64),
+            address(c.next_uint32),
+            address(c.next_double),
+            int(c.bit_generator.value),
+        ],
+        dtype=np.int64,
+    )
+    _HANDLES[id(bg)] = (bg, handle)
+    return handle
+
+
 def fill_standard_normal(rng: np.random.Generator, out: np.ndarray) -> None:
-    """Fill the C-contiguous float64 array ``out`` with standard normal draws from ``rng``."""
-    if out.size >= NUMBA_FROM:
-        _fill(rng, out.reshape(-1))
-    elif out.size:
-        rng.standard_normal(out=out)
+    """Fill the C-contiguous float64 array ``out`` with what
+    ``rng.standard_normal(out=out)`` would."""
+    if out.size:
+        _fill_normal(bitgen_handle(rng), out.reshape(-1))
+
+
+def fill_uniform(rng: np.random.Generator, out: np.ndarray) -> None:
+    """Fill the C-contiguous float64 array ``out`` with what ``rng.random(out=out)``
+    would."""
+    if out.size:
+        _fill_uniform(bitgen_handle(rng), out.reshape(-1))
+
+
+class Draws:
+    """A reusable output for a number of draws that changes from step to step.
+
+    :meth:`uniform` and :meth:`normal` return a view of ``n`` numbers, what
+    ``rng.random(n)`` and ``rng.standard_normal(n)`` would return, valid until the next
+    call; the buffer grows when needed and is never shrunk.
+    """
+
+    def __init__(self) -> None:
+        self._buf = np.zeros(16)
+
+    def _view(self, n: int) -> np.ndarray:
+        if n > self._buf.shape[0]:
+            self._buf = np.zeros(max(n, 2 * self._buf.shape[0]))
+        return self._buf[:n]
+
+    def uniform(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        out = self._view(n)
+        fill_uniform(rng, out)
+        return out
+
+    def normal(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        out = self._view(n)
+        fill_standard_normal(rng, out)
+        return out
 
 
 class NormalBlocks:
     """``size`` standard normals per step from one generator, drawn ``k`` steps at a time.
 
     ``k`` is 1 when a step already needs :data:`NUMBA_FROM` numbers, else enough steps for
-    :data:`BLOCK` numbers (at most 64): the numba call's fixed cost is then shared by k
-    steps (at 100 robots' 1,100 sensor-noise numbers: 12.2 -> 6.8 us a step). The unused
-    rows are part of the run's state (:meth:`state`), because the generator has already
-    moved past them.
+    :data:`BLOCK` numbers (at most 64). The rule dates from when every compiled call that
+    drew cost 7 to 10 us (at 100 robots' 1,100 sensor-noise numbers blocks took 12.2 ->
+    6.8 us a step); with :func:`bitgen_handle` a call costs 0.3 us, but the rule stays,
+    because the unused rows are part of the run's state (:meth:`state`: the generator has
+    already moved past them) and a checkpoint holds them in this shape.
     """
 
     def __init__(self, size: int) -> None:

@@ -1,20 +1,54 @@
-"""The step's draws in blocks give numpy's per-step numbers, whichever path they take."""
+"""The step's compiled draws give numpy's numbers and leave numpy's state, in blocks too."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from embodied.draws import NUMBA_FROM, IntegerBlocks, NormalBlocks, fill_standard_normal
+from embodied.draws import (
+    NUMBA_FROM,
+    Draws,
+    IntegerBlocks,
+    NormalBlocks,
+    bitgen_handle,
+    fill_standard_normal,
+    fill_uniform,
+)
 
 
-def test_both_paths_give_numpys_numbers_and_leave_the_same_state():
+def test_compiled_fills_give_numpys_numbers_and_leave_the_same_state():
     mine, ref = np.random.default_rng(11), np.random.default_rng(11)
-    for size in (1, 7, NUMBA_FROM - 1, NUMBA_FROM, 3 * NUMBA_FROM + 5, 0, 12):
+    for size in (1, 7, NUMBA_FROM - 1, NUMBA_FROM, 3 * NUMBA_FROM + 5, 0, 12, 40_000):
         out = np.zeros((size, 1)) if size % 2 else np.zeros(size)
         fill_standard_normal(mine, out)
         np.testing.assert_array_equal(out.reshape(-1), ref.standard_normal(size))
+        fill_uniform(mine, out)
+        np.testing.assert_array_equal(out.reshape(-1), ref.random(size))
+        # numpy's own calls on the same generator carry on from where the kernels left it
         np.testing.assert_array_equal(mine.random(2), ref.random(2))
+        np.testing.assert_array_equal(mine.integers(9, size=3), ref.integers(9, size=3))
     assert mine.bit_generator.state == ref.bit_generator.state
+
+
+def test_handles_follow_their_generator_and_its_restored_state():
+    a, b = np.random.default_rng(4), np.random.default_rng(4)
+    assert bitgen_handle(a) is bitgen_handle(a)
+    assert not np.array_equal(bitgen_handle(a), bitgen_handle(b))
+    start = a.bit_generator.state
+    first = Draws().normal(a, 500).copy()
+    np.testing.assert_array_equal(Draws().normal(b, 500), first)
+    a.bit_generator.state = start  # restored in place: the same handle draws again
+    np.testing.assert_array_equal(Draws().normal(a, 500), first)
+    for seed in range(40):  # generators made and dropped: ids may be reused
+        g, r = np.random.default_rng(seed), np.random.default_rng(seed)
+        np.testing.assert_array_equal(Draws().uniform(g, 3), r.random(3))
+
+
+def test_draws_buffer_grows_and_serves_views():
+    d, ref = Draws(), np.random.default_rng(2)
+    rng = np.random.default_rng(2)
+    for n in (3, 100, 0, 7, 1000):
+        np.testing.assert_array_equal(d.uniform(rng, n), ref.random(n))
+        np.testing.assert_array_equal(d.normal(rng, n), ref.standard_normal(n))
 
 
 def test_blocks_serve_the_per_step_numbers_and_resume_mid_block():

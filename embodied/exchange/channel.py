@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 
 from embodied.config import ExchangeConfig
+from embodied.draws import Draws
 from embodied.geometry import build_point_grid, grid_meta, neighbours_within
 from embodied.raycast import Scene, line_of_sight
 
@@ -182,6 +183,8 @@ class Channel:
         self.cfg = cfg
         self.scene = scene
         self.n = n
+        self._u_loss = Draws()
+        self._priority = Draws()
         cap = max(64, 8 * n)
         self._pairs = np.zeros((cap, 2), dtype=np.int64)
         self._dist = np.zeros(cap)
@@ -264,7 +267,7 @@ class Channel:
             self._grow(-1 - n)
         if n == 0:
             return 0
-        u_loss = rng.random(n) if cfg.loss > 0 else self._dist
+        u_loss = self._u_loss.uniform(rng, n) if cfg.loss > 0 else self._dist
         m, worst = _kept_pairs(
             self._pairs,
             self._dist,
@@ -283,7 +286,7 @@ class Channel:
             self._counts,
         )
         if worst > cfg.max_heard:
-            priority = rng.random(m)
+            priority = self._priority.uniform(rng, m)
             m = _capped_pairs(
                 self._pairs,
                 self._dist,

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numba as nb
 import numpy as np
 
+from embodied.draws import Draws, fill_uniform
 from embodied.exchange import Protocol
 from embodied.exchange.operators import mutate_value
 
@@ -178,6 +179,8 @@ class PGTA(Protocol):
         self._slot_of = np.zeros(n, dtype=np.int64)
         self._empty2 = np.zeros((1, 1))
         self._empty2i = np.zeros((1, 1), dtype=np.int64)
+        self._u_accept = Draws()
+        self._normals = Draws()
 
     def step(self, world: World) -> None:
         cfg = self.cfg
@@ -187,7 +190,7 @@ class PGTA(Protocol):
             world.sent[:] = 0
             world.count_step(0, 0, 0)
             return
-        rng.random(out=self._u)
+        fill_uniform(rng, self._u)
         ns = choose_senders(
             world.alive,
             world.performance,
@@ -210,8 +213,8 @@ class PGTA(Protocol):
         accepted = 0
         if h:
             whole = cfg.transfer == "genome"
-            u_accept = rng.random(h)
-            normals = world.streams["mutation"].standard_normal(h * n_genes if whole else h)
+            u_accept = self._u_accept.uniform(rng, h)
+            normals = self._normals.normal(world.streams["mutation"], h * n_genes if whole else h)
             if whole:
                 self._slot_of[senders] = np.arange(ns)
                 snap = world.genome[senders]
