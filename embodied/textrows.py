@@ -79,11 +79,13 @@ def format_rows(ints: np.ndarray, floats: np.ndarray, layout: np.ndarray) -> str
 def _put_uint(buf, p, v):  # pragma: no cover
     """Decimal digits of v >= 0 at buf[p:]; returns the end."""
     q = p
+    u = np.uint64(v)
+    ten = np.uint64(10)
     while True:
-        buf[q] = 48 + v % 10
-        v //= 10
+        buf[q] = 48 + u % ten
+        u //= ten
         q += 1
-        if v == 0:
+        if u == 0:
             break
     a, b = p, q - 1
     while a < b:
@@ -144,9 +146,13 @@ def _put_g(buf, p, x, prec, pow10, dig):  # pragma: no cover
     if d == np.int64(hi):
         d = np.int64(lo)
         e += 1
+    # unsigned: division by the constant 10 compiles to a multiply and a shift, without
+    # the sign corrections of Python's floor division on signed integers
+    u = np.uint64(d)
+    ten = np.uint64(10)
     for k in range(prec - 1, -1, -1):
-        dig[k] = d % 10
-        d //= 10
+        dig[k] = u % ten
+        u //= ten
     nd = prec
     while nd > 1 and dig[nd - 1] == 0:
         nd -= 1
