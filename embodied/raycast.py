@@ -451,28 +451,47 @@ def cast_ir_rays(
                     best[r] = min(best[r], t)
         for q in range(s0, s1):
             item = s_items[q]
+            if item >= 0:
+                ax, ay = st_seg[item, 0], st_seg[item, 1]
+                bx, by = st_seg[item, 2], st_seg[item, 3]
+                ex = bx - ax
+                ey = by - ay
+                ll = ex * ex + ey * ey
+                ll_ok = ll > 0.0
+                ll_div = ll if ll_ok else 1.0
+                # a wall or box edge against every ray at once, without branches: the
+                # window test of geometry.point_segment_distance and the hit of
+                # geometry.ray_segment, the same arithmetic, as masks
+                for r in range(r_count):
+                    wx = win[2, r]
+                    wy = win[3, r]
+                    tw = ((wx - ax) * ex + (wy - ay) * ey) / ll_div
+                    tw = min(1.0, max(0.0, tw)) if ll_ok else 0.0
+                    qx = ax + tw * ex - wx
+                    qy = ay + tw * ey - wy
+                    skip = math.sqrt(qx * qx + qy * qy) > far
+                    dx = ray[2, r]
+                    dy = ray[3, r]
+                    den = dx * ey - dy * ex
+                    den_div = den if den != 0.0 else 1.0
+                    vx = ax - ray[0, r]
+                    vy = ay - ray[1, r]
+                    t = (vx * ey - vy * ex) / den_div
+                    u = (vx * dy - vy * dx) / den_div
+                    miss = (den == 0.0) | (t < 0.0) | (u < 0.0) | (u > 1.0) | skip
+                    best[r] = min(best[r], INF if miss else t)
+                    seen[r] = seen[r] | (not skip)
+                continue
+            j = -1 - item
+            cx0, cy0, rj = st_circ[j, 0], st_circ[j, 1], st_circ[j, 2]
             for s in range(s_count):
                 r0 = s * k_count
-                wx = win[2, r0]
-                wy = win[3, r0]
-                if item >= 0:
-                    ax, ay = st_seg[item, 0], st_seg[item, 1]
-                    bx, by = st_seg[item, 2], st_seg[item, 3]
-                    if point_segment_distance(wx, wy, ax, ay, bx, by) > far:
-                        continue
-                    for r in range(r0, r0 + k_count):
-                        seen[r] = True
-                        ox, oy, dx, dy = ray[0, r], ray[1, r], ray[2, r], ray[3, r]
-                        best[r] = min(best[r], ray_segment(ox, oy, dx, dy, ax, ay, bx, by))
-                else:
-                    j = -1 - item
-                    cx0, cy0, rj = st_circ[j, 0], st_circ[j, 1], st_circ[j, 2]
-                    if math.hypot(cx0 - wx, cy0 - wy) > rj + far:
-                        continue
-                    for r in range(r0, r0 + k_count):
-                        seen[r] = True
-                        ox, oy, dx, dy = ray[0, r], ray[1, r], ray[2, r], ray[3, r]
-                        best[r] = min(best[r], ray_circle(ox, oy, dx, dy, cx0, cy0, rj))
+                if math.hypot(cx0 - win[2, r0], cy0 - win[3, r0]) > rj + far:
+                    continue
+                for r in range(r0, r0 + k_count):
+                    seen[r] = True
+                    ox, oy, dx, dy = ray[0, r], ray[1, r], ray[2, r], ray[3, r]
+                    best[r] = min(best[r], ray_circle(ox, oy, dx, dy, cx0, cy0, rj))
         # a sensor that saw nothing reads max_range on every ray and 0; each ray's share
         # of the ray-model reading is 0 at max_range (adding it changes no sum)
         for r in range(r_count):
