@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from embodied import Arena, ChargingStation, PoweredFloor, Rect, World, build_config
+from embodied.arena import Circle, Patch, Polygon
 from embodied.check import check_invariants
+from embodied.floor import Floor
 
 BASE = {
     "controller.kind": "constant",
@@ -107,3 +111,40 @@ def test_disabled_robot_does_not_move_or_send():
     assert not w.enabled.any()
     np.testing.assert_allclose(w.pos, start, atol=1e-6)
     assert w.total_sent == 0
+
+
+def test_floor_under_matches_the_zones_own_tests_in_zone_order():
+    zones = [
+        PoweredFloor(Rect(-1.0, -1.0, 0.5, 1.0), 0.6),
+        Patch(Circle(0.2, 0.1, 0.4), 0.9),
+        ChargingStation((0.3, -0.2), 0.3, capacity=2),
+        Patch(Polygon(((-0.8, -0.8), (0.9, -0.5), (0.1, 0.9))), 0.4),
+        PoweredFloor(Circle(-0.5, 0.5, 0.25), 0.7),
+        ChargingStation((-0.4, -0.4), 0.2),
+    ]
+    floor = Floor(SimpleNamespace(zones=zones, floor_grey=1.0))
+    rng = np.random.default_rng(3)
+    # points on a grid through zone edges too, and random ones
+    g = np.linspace(-1.0, 1.0, 41)
+    xy = np.concatenate(
+        [np.stack(np.meshgrid(g, g), -1).reshape(-1, 2), rng.uniform(-1, 1, (500, 2))]
+    )
+    grey, powered, station = np.zeros(len(xy)), np.zeros(len(xy), bool), np.zeros(len(xy), int)
+    floor.under(xy, grey, powered, station)
+    want_grey, want_powered, want_station = (
+        np.ones(len(xy)),
+        np.zeros(len(xy), bool),
+        np.full(len(xy), -1),
+    )
+    n_station = 0
+    for z in zones:
+        inside = z.shape.contains(xy)
+        want_grey[inside] = z.grey
+        if isinstance(z, PoweredFloor):
+            want_powered |= inside
+        if isinstance(z, ChargingStation):
+            want_station[inside] = n_station
+            n_station += 1
+    np.testing.assert_array_equal(grey, want_grey)
+    np.testing.assert_array_equal(powered, want_powered)
+    np.testing.assert_array_equal(station, want_station)
