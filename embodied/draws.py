@@ -118,14 +118,18 @@ def bitgen_handle(rng: np.random.Generator) -> np.ndarray:
 def fill_standard_normal(rng: np.random.Generator, out: np.ndarray) -> None:
     """Fill the C-contiguous float64 array ``out`` with what
     ``rng.standard_normal(out=out)`` would."""
-    if out.size:
+    if nb.config.DISABLE_JIT:  # pragma: no cover (the intrinsic needs compiled code)
+        rng.standard_normal(out=out)
+    elif out.size:
         _fill_normal(bitgen_handle(rng), out if out.ndim == 1 else out.reshape(-1))
 
 
 def fill_uniform(rng: np.random.Generator, out: np.ndarray) -> None:
     """Fill the C-contiguous float64 array ``out`` with what ``rng.random(out=out)``
     would."""
-    if out.size:
+    if nb.config.DISABLE_JIT:  # pragma: no cover
+        rng.random(out=out)
+    elif out.size:
         _fill_uniform(bitgen_handle(rng), out if out.ndim == 1 else out.reshape(-1))
 
 

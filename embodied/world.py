@@ -358,7 +358,6 @@ class World:
         self._decide()
         self._actuate()
         self._physics()
-        self._energy()
         self._performance()
         self.protocol.step(self)
         self.step_index += 1
@@ -450,7 +449,13 @@ class World:
         )
 
     def _physics(self) -> None:
-        ph, sc = self.physics, self.scene
+        """pymunk's step, then everything up to the performance measure in one compiled
+        call (:func:`_settle`): bodies read back, overlaps projected, scene and floor
+        updated, batteries advanced (the energy phase)."""
+        ph, sc, e, f = self.physics, self.scene, self.cfg.energy, self.floor
+        start = (
+            self._station_draws.next(self.streams["energy"]) if e.enabled and f.n_stations else 0
+        )
         ph.step(self.dt, self.cfg.run.substeps)
         moved, m = _settle(
             ph.fetch(),
@@ -482,36 +487,17 @@ class World:
             sc.nbr_counts,
             sc.nbr_pairs,
             self._floor_zones,
-            self.floor.base_grey,
+            f.base_grey,
             self.grey,
             self.powered,
             self.station,
-        )
-        if moved:
-            ph.positions_written()
-        if m < 0:
-            sc.rebuild()
-
-    def _after_physics(self) -> None:
-        heading_cos_sin(self.heading, self.heading_cs)
-        self.scene.update(self.pos, self.obj_pos, self.obj_angle)
-        self.floor.under(self.pos, self.grey, self.powered, self.station)
-
-    def _energy(self) -> None:
-        e = self.cfg.energy
-        if not e.enabled:
-            return
-        f = self.floor
-        start = self._station_draws.next(self.streams["energy"]) if f.n_stations else 0
-        energy_step(
+            e.enabled,
             self.battery,
             self.enabled,
             self.alive,
             self.active,
             self.commands,
             self.sent,
-            self.powered,
-            self.station,
             self.charging_slot,
             f.station_capacity,
             f.station_rate,
@@ -525,6 +511,15 @@ class World:
             e.revive_level,
             self.station_load,
         )
+        if moved:
+            ph.positions_written()
+        if m < 0:
+            sc.rebuild()
+
+    def _after_physics(self) -> None:
+        heading_cos_sin(self.heading, self.heading_cs)
+        self.scene.update(self.pos, self.obj_pos, self.obj_angle)
+        self.floor.under(self.pos, self.grey, self.powered, self.station)
 
     def _performance(self) -> None:
         p = self.percepts
@@ -692,17 +687,39 @@ def _settle(
     grey,
     powered,
     station,
+    energy_on,
+    battery,
+    enabled,
+    alive,
+    active,
+    commands,
+    sent,
+    slot,
+    station_capacity,
+    station_rate,
+    queue_start,
+    dt,
+    capacity,
+    idle_drain,
+    motor_drain,
+    message_drain,
+    powered_rate,
+    revive_level,
+    station_load,
 ):  # pragma: no cover
-    """Everything between pymunk's step and the energy phase, in one compiled call.
+    """Everything between pymunk's step and the performance measure, in one compiled call.
 
     Unpacks the batch read ``rec`` into the world's arrays, moves the scene's entries to
     the new poses (the neighbour lists of the last step, built with the skin, still hold
     every pair that can touch), projects overlaps apart (:func:`separate_overlaps`) and,
     if anything moved, copies the corrected centres back and into the deferred position
     write, rebuilds the scene's grid and neighbour lists and reads the floor under every
-    robot. The same kernels as :meth:`Physics.read`, :meth:`Scene.nudge`,
+    robot, and then, if ``energy_on``, advances every battery
+    (:func:`embodied.energy.energy_step`; ``queue_start`` is the station queue's first robot,
+    drawn by the caller). The same kernels as :meth:`Physics.read`, :meth:`Scene.nudge`,
     :meth:`Scene.update` and :meth:`Floor.under` call in turn; as one call it saves
-    their dispatch (each passes 5 to 20 arrays) and the Python between them.
+    their dispatch (each passes 5 to 20 arrays) and the Python between them (the energy
+    phase's own call and Python cost about 3 us a step at 100 robots).
 
     Returns:
         (moved, m): whether the projection moved a body (the position write is then
@@ -766,6 +783,29 @@ def _settle(
         powered,
         station,
     )
+    if energy_on:
+        energy_step(
+            battery,
+            enabled,
+            alive,
+            active,
+            commands,
+            sent,
+            powered,
+            station,
+            slot,
+            station_capacity,
+            station_rate,
+            queue_start,
+            dt,
+            capacity,
+            idle_drain,
+            motor_drain,
+            message_drain,
+            powered_rate,
+            revive_level,
+            station_load,
+        )
     return moved, m
 
 
