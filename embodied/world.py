@@ -11,6 +11,9 @@ One step (DESIGN.md section 2):
 7. **exchange** the gene-exchange protocol
 8. **observers** recorder, viewer, progress: they watch, they never change state
 
+After pymunk's substeps, everything through the energy phase (read-back, overlap
+projection, scene and floor update, batteries) is one compiled call, :func:`_settle`.
+
 State (N robots, G genes, M movable objects):
 
 =================  =================  ===========================================
