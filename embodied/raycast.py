@@ -344,11 +344,11 @@ def cast_ir_rays(
     The loops run candidate by candidate, then over the rays: a robot has about one
     candidate, so sensor-major loops spent their time leaving loops of zero or one
     candidate (measured: 255 -> about 200 us at 1,000 robots in the step, same output).
-    A robot, movable cylinder or wall candidate is tested against all S * K rays in one
+    A robot, movable cylinder or wall-edge candidate is tested against all S * K rays in one
     loop without branches (each ray's window test is a mask): which sensor sees which
     candidate is a branch the CPU cannot predict, and the loop vectorises (measured in
     the step at 1,000 robots: 257-266 -> 188-197 us, every reading bit for bit the same).
-    Box edges and static cylinders, rarer, keep the sensor-by-sensor loop.
+    Movable boxes and static cylinders, rarer, keep the sensor-by-sensor loop.
     """
     st_seg, st_circ = static[0], static[1]
     circ, seg_start, dseg = dynamic[0], dynamic[1], dynamic[2]
