@@ -169,9 +169,9 @@ class PGTA(Protocol):
         super().__init__(world)
         n = world.n
         # one draw fills both rows (the same numbers as two draws in this order)
-        self._u = np.zeros((2, n))
-        self._u_send = self._u[0]
-        self._u_locus = self._u[1]
+        self._u = np.zeros(2 * n)
+        self._u_send = self._u[:n]
+        self._u_locus = self._u[n:]
         self._senders = np.zeros(n, dtype=np.int64)
         self._locus_of = np.zeros(n, dtype=np.int64)
         self._value_of = np.zeros(n)
