@@ -7,10 +7,10 @@ about 3 ns. Passing a Generator into a compiled function, though, costs 7 to 10 
 because numba rebuilds the bit generator's ctypes interface on every call.
 :func:`bitgen_handle` reads that interface once per bit generator (its state address
 and the addresses of its ``next_*`` functions) into a small integer array, and the
-kernels here rebuild numba's Generator from it (``_generator``), for about 0.3 us a
-call. The numbers and the generator state they leave are exactly numpy's
-(``tests/test_draws.py``). As with numba's own Generator support, the bit generator's
-lock is not taken: the step is single-threaded.
+kernels rebuild numba's Generator from it (:func:`handle_generator`, here and in other
+modules' kernels that draw), for about 0.3 us a call. The numbers and the generator
+state they leave are exactly numpy's (``tests/test_draws.py``). As with numba's own
+Generator support, the bit generator's lock is not taken: the step is single-threaded.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ __all__ = [
     "bitgen_handle",
     "fill_standard_normal",
     "fill_uniform",
+    "handle_generator",
 ]
 
 NUMBA_FROM = 3000
@@ -45,7 +46,7 @@ _HANDLE_FIELDS = 5
 
 
 @intrinsic
-def _generator(typingctx, handle):  # pragma: no cover
+def handle_generator(typingctx, handle):  # pragma: no cover
     """numba's Generator value for the bit generator whose :func:`bitgen_handle` is
     ``handle`` (int64 [state, next_uint64, next_uint32, next_double, bitgen_t]); it
     holds no reference, so the handle's owner must keep the bit generator alive."""
@@ -72,14 +73,14 @@ def _generator(typingctx, handle):  # pragma: no cover
 
 @nb.njit(cache=True)
 def _fill_normal(handle, flat):  # pragma: no cover
-    rng = _generator(handle)
+    rng = handle_generator(handle)
     for i in range(flat.shape[0]):
         flat[i] = rng.standard_normal()
 
 
 @nb.njit(cache=True)
 def _fill_uniform(handle, flat):  # pragma: no cover
-    rng = _generator(handle)
+    rng = handle_generator(handle)
     for i in range(flat.shape[0]):
         flat[i] = rng.random()
 

@@ -178,6 +178,52 @@ def test_message_loss_and_hearing_limit():
     assert abs(k - 0.7 * 4000) < 3.29 * math.sqrt(4000 * 0.21)
 
 
+def _crowd(n=60, side=1.2, seed=3, **over):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0.1, side - 0.1, (n, 2))
+    arena = Arena.rectangle(side, side, obstacles=(Box((side / 2, side / 2), (0.1, 0.3)),))
+    cfg = {"exchange.rate": 0.8, "controller.kind": "perceptron", "energy.enabled": True}
+    return _world(pos, rng.uniform(0, 1, n), arena=arena, **{**cfg, **over})
+
+
+@pytest.mark.parametrize(
+    "over",
+    [
+        {},
+        {"exchange.loss": 0.3, "exchange.max_heard": 2},
+        {"exchange.transfer": "genome", "exchange.robots_block": True},
+        {"exchange.line_of_sight": False, "exchange.range": 0.5, "exchange.cone": 1.0},
+        {"record.receptions": "accepted", "exchange.send_floor": 0.2},
+    ],
+)
+def test_compiled_step_matches_the_staged_reference(over):
+    """pgta_step (one compiled call) gives what the stage-by-stage route gives, also when
+    it stops for bigger pair buffers or a bigger reception log and resumes."""
+    from embodied.exchange import ReceptionLog
+    from embodied.exchange.channel import Channel
+
+    runs = []
+    for staged in (False, True):
+        w = _crowd(**over)
+        if staged:
+            w.protocol.step = w.protocol.step_staged
+        else:
+            w.protocol.channel = Channel(w.cfg.exchange, w.scene, w.n, capacity=1)
+            w.receptions = ReceptionLog(capacity=1)
+        rows = []
+        for _ in range(40):
+            w.step()
+            rows.append(np.hstack([a.astype(float) for a in w.receptions.rows()]))
+        state = [w.genome, w.gene_source, w.gene_time, w.gene_founder, w.sent, w.pos]
+        runs.append((state, np.vstack(rows), w.streams.state(), w.total_accepted))
+    (a, ra, sa, ka), (b, rb, sb, kb) = runs
+    assert ka == kb and ka > 20
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(ra, rb)
+    assert sa == sb
+
+
 def _bounds(n, p):
     half = 3.29 * math.sqrt(n * p * (1 - p))
     return n * p - half, n * p + half

@@ -17,7 +17,7 @@ import numba as nb
 import numpy as np
 
 from embodied.config import ExchangeConfig
-from embodied.draws import Draws
+from embodied.draws import Draws, handle_generator
 from embodied.geometry import build_point_grid, grid_meta, neighbours_within
 from embodied.raycast import Scene, line_of_sight
 
@@ -170,6 +170,90 @@ def _capped_pairs(
     return _compact(pairs, dist, m, keep, out_pairs, out_dist)
 
 
+@nb.njit(cache=True)
+def deliver_compiled(
+    handle,
+    senders,
+    own_grid,
+    pos,
+    xy,
+    meta,
+    start,
+    items,
+    scratch,
+    radius,
+    n_robots,
+    near_pairs,
+    near_dist,
+    use_los,
+    occluders,
+    robots_block,
+    dynamic,
+    los,
+    listening,
+    heading,
+    cone,
+    loss,
+    keep,
+    pairs,
+    dist,
+    counts,
+    cap,
+):  # pragma: no cover
+    """:meth:`Channel.deliver` as one compiled call, for a protocol's compiled step: the
+    same stages, drawing the same numbers (loss, then subset) from the exchange
+    generator's :func:`~embodied.draws.bitgen_handle`. Returns the delivery count H, or
+    -1 - needed when the pair buffers are too small (nothing drawn yet)."""
+    n = _near_pairs(
+        own_grid,
+        pos,
+        xy,
+        meta,
+        start,
+        items,
+        scratch,
+        senders,
+        radius,
+        n_robots,
+        near_pairs,
+        near_dist,
+        use_los,
+        occluders,
+        robots_block,
+        dynamic,
+        los,
+    )
+    if n <= 0:
+        return n
+    rng = handle_generator(handle)
+    u_loss = np.empty(n if loss > 0.0 else 0)
+    for p in range(u_loss.shape[0]):
+        u_loss[p] = rng.random()
+    m, worst = _kept_pairs(
+        near_pairs,
+        near_dist,
+        n,
+        listening,
+        heading,
+        pos,
+        cone,
+        los,
+        use_los,
+        loss,
+        u_loss,
+        keep,
+        pairs,
+        dist,
+        counts,
+    )
+    if worst > cap:
+        priority = np.empty(m)
+        for p in range(m):
+            priority[p] = rng.random()
+        m = _capped_pairs(near_pairs, near_dist, m, counts, cap, priority, keep, pairs, dist)
+    return m
+
+
 class Channel:
     """Message delivery over simulated IR for one world.
 
@@ -177,15 +261,19 @@ class Channel:
         cfg: the exchange configuration.
         scene: the world's ray-casting scene (its robot grid and static geometry).
         n: number of robots.
+        capacity: pairs the buffers hold at first (default ``max(64, 8 n)``); they grow
+            when a step needs more.
     """
 
-    def __init__(self, cfg: ExchangeConfig, scene: Scene, n: int) -> None:
+    def __init__(
+        self, cfg: ExchangeConfig, scene: Scene, n: int, capacity: int | None = None
+    ) -> None:
         self.cfg = cfg
         self.scene = scene
         self.n = n
         self._u_loss = Draws()
         self._priority = Draws()
-        cap = max(64, 8 * n)
+        cap = max(64, 8 * n) if capacity is None else max(1, int(capacity))
         self._pairs = np.zeros((cap, 2), dtype=np.int64)
         self._dist = np.zeros(cap)
         self.pairs = np.zeros((cap, 2), dtype=np.int64)
@@ -205,7 +293,44 @@ class Channel:
         else:
             self._scratch = np.zeros(0, dtype=np.int64)
 
-    def _grow(self, need: int) -> None:
+    def compiled_args(self, listening: np.ndarray, pos: np.ndarray, heading: np.ndarray) -> tuple:
+        """This step's arguments of :func:`deliver_compiled` after ``handle`` and
+        ``senders`` (built each step: the scene may replace its arrays between steps)."""
+        sc, cfg = self.scene, self.cfg
+        if self._own_grid:
+            xy, meta, start, items = pos, self._meta, self._start, self._items
+        else:
+            xy, meta, start, items = sc.dyn_circ[:, 0:2], sc.dyn_meta, sc.dyn_start, sc.dyn_items
+        return (
+            self._own_grid,
+            pos,
+            xy,
+            meta,
+            start,
+            items,
+            self._scratch,
+            cfg.range,
+            self.n,
+            self._pairs,
+            self._dist,
+            cfg.line_of_sight,
+            sc.occluders,
+            cfg.robots_block,
+            sc.dynamic,
+            self._los,
+            listening,
+            heading,
+            cfg.cone,
+            cfg.loss,
+            self._keep,
+            self.pairs,
+            self.dist,
+            self._counts,
+            cfg.max_heard,
+        )
+
+    def grow(self, need: int) -> None:
+        """Room for at least ``need`` pairs (the buffers' contents are not kept)."""
         cap = max(need, 2 * self._pairs.shape[0])
         self._pairs = np.zeros((cap, 2), dtype=np.int64)
         self._dist = np.zeros(cap)
@@ -264,7 +389,7 @@ class Channel:
             )
             if n >= 0:
                 break
-            self._grow(-1 - n)
+            self.grow(-1 - n)
         if n == 0:
             return 0
         u_loss = self._u_loss.uniform(rng, n) if cfg.loss > 0 else self._dist

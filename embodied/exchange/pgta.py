@@ -26,14 +26,15 @@ from typing import TYPE_CHECKING
 import numba as nb
 import numpy as np
 
-from embodied.draws import Draws, fill_uniform
+from embodied.draws import Draws, bitgen_handle, fill_uniform, handle_generator
 from embodied.exchange import Protocol
+from embodied.exchange.channel import deliver_compiled
 from embodied.exchange.operators import mutate_value
 
 if TYPE_CHECKING:  # pragma: no cover
     from embodied.world import World
 
-__all__ = ["PGTA", "choose_senders", "receive_genes"]
+__all__ = ["PGTA", "choose_senders", "pgta_step", "receive_genes"]
 
 
 @nb.njit(cache=True)
@@ -160,6 +161,192 @@ def receive_genes(
     return acc_count, row - log_start
 
 
+@nb.njit(cache=True)
+def pgta_step(
+    stage,
+    ns,
+    h,
+    ex,
+    mut,
+    alive,
+    perf,
+    rate,
+    k_send,
+    floor,
+    u,
+    genome,
+    founder,
+    senders,
+    locus_of,
+    value_of,
+    founder_of,
+    sent,
+    k_accept,
+    sigma,
+    lower,
+    upper,
+    reflect,
+    whole,
+    slot_of,
+    source,
+    time,
+    step,
+    log_i,
+    log_f,
+    log_start,
+    log_accepted_only,
+    own_grid,
+    pos,
+    xy,
+    meta,
+    start,
+    items,
+    scratch,
+    radius,
+    n_robots,
+    near_pairs,
+    near_dist,
+    use_los,
+    occluders,
+    robots_block,
+    dynamic,
+    los,
+    listening,
+    heading,
+    cone,
+    loss,
+    keep,
+    pairs,
+    dist,
+    counts,
+    cap,
+):  # pragma: no cover
+    """One PGTA step as one compiled call: senders, delivery, receptions.
+
+    The stages and draws of :meth:`PGTA.step_staged` (the reference, and the route
+    without compiled code), in the same order from the same generators (``ex`` and
+    ``mut`` are :func:`~embodied.draws.bitgen_handle` of the exchange and mutation
+    streams), so both give the same run. At 100 robots the staged route's Python and
+    six calls were about a third of the exchange's cost.
+
+    A call can stop early for more room and be called again from where it stopped:
+    ``stage`` 0 starts the step, 1 redoes the delivery (senders ``ns`` kept), 2 does the
+    receptions of ``h`` kept deliveries. Returns (status, ns, h, accepted, rows logged):
+    status 0 is done, 1 means the pair buffers need ``-1 - h`` pairs, 2 means the
+    reception log needs ``h`` more rows; nothing is drawn after the point it stops.
+    """
+    n_genes = genome.shape[1]
+    if stage == 0:
+        rng = handle_generator(ex)
+        for i in range(u.shape[0]):
+            u[i] = rng.random()
+        n = alive.shape[0]
+        ns = choose_senders(
+            alive,
+            perf,
+            rate,
+            k_send,
+            floor,
+            u[:n],
+            u[n:],
+            n_genes,
+            genome,
+            founder,
+            senders,
+            locus_of,
+            value_of,
+            founder_of,
+            sent,
+        )
+    if stage <= 1:
+        if ns == 0:
+            return 0, ns, 0, 0, 0
+        h = deliver_compiled(
+            ex,
+            senders[:ns],
+            own_grid,
+            pos,
+            xy,
+            meta,
+            start,
+            items,
+            scratch,
+            radius,
+            n_robots,
+            near_pairs,
+            near_dist,
+            use_los,
+            occluders,
+            robots_block,
+            dynamic,
+            los,
+            listening,
+            heading,
+            cone,
+            loss,
+            keep,
+            pairs,
+            dist,
+            counts,
+            cap,
+        )
+        if h < 0:
+            return 1, ns, h, 0, 0
+    if h == 0:
+        return 0, ns, 0, 0, 0
+    if log_start + h > log_i.shape[0]:
+        return 2, ns, h, 0, 0
+    rng = handle_generator(ex)
+    u_accept = np.empty(h)
+    for p in range(h):
+        u_accept[p] = rng.random()
+    normals = np.empty(h * n_genes if whole else h)
+    rng = handle_generator(mut)
+    for p in range(normals.shape[0]):
+        normals[p] = rng.standard_normal()
+    if whole:
+        snap = np.empty((ns, n_genes))
+        snap_founder = np.empty((ns, n_genes), dtype=np.int64)
+        for q in range(ns):
+            s = senders[q]
+            slot_of[s] = q
+            snap[q] = genome[s]
+            snap_founder[q] = founder[s]
+    else:
+        snap = np.empty((1, 1))
+        snap_founder = np.empty((1, 1), dtype=np.int64)
+    accepted, rows = receive_genes(
+        pairs,
+        dist,
+        h,
+        perf,
+        k_accept,
+        u_accept,
+        normals,
+        sigma,
+        lower,
+        upper,
+        reflect,
+        genome,
+        locus_of,
+        value_of,
+        founder_of,
+        whole,
+        snap,
+        snap_founder,
+        slot_of,
+        source,
+        time,
+        founder,
+        step,
+        log_i,
+        log_f,
+        log_start,
+        log_accepted_only,
+    )
+    return 0, ns, h, accepted, rows
+
+
 class PGTA(Protocol):
     """Watson, Ficici & Pollack's probabilistic gene transfer; see the module docstring."""
 
@@ -183,6 +370,72 @@ class PGTA(Protocol):
         self._normals = Draws()
 
     def step(self, world: World) -> None:
+        """One exchange step in one compiled call (:func:`pgta_step`)."""
+        if nb.config.DISABLE_JIT:  # pragma: no cover (the draws need compiled code)
+            self.step_staged(world)
+            return
+        cfg = self.cfg
+        if world.genome.shape[1] == 0:
+            world.sent[:] = 0
+            world.count_step(0, 0, 0)
+            return
+        streams, ch, log = world.streams, self.channel, world.receptions
+        ex = bitgen_handle(streams["exchange"])
+        mut = bitgen_handle(streams["mutation"])
+        chan = ch.compiled_args(self.listening(world), world.pos, world.heading)
+        stage = ns = h = 0
+        while True:
+            status, ns, h, accepted, rows = pgta_step(
+                stage,
+                ns,
+                h,
+                ex,
+                mut,
+                world.alive,
+                world.performance,
+                cfg.rate,
+                cfg.send_exponent,
+                cfg.send_floor,
+                self._u,
+                world.genome,
+                world.gene_founder,
+                self._senders,
+                self._locus_of,
+                self._value_of,
+                self._founder_of,
+                world.sent,
+                cfg.accept_exponent,
+                self.sigma,
+                world.lower,
+                world.upper,
+                self.reflect,
+                cfg.transfer == "genome",
+                self._slot_of,
+                world.gene_source,
+                world.gene_time,
+                world.step_index,
+                log.ints,
+                log.floats,
+                log.n,
+                world.cfg.record.receptions == "accepted",
+                *chan,
+            )
+            if status == 0:
+                break
+            if status == 1:
+                ch.grow(-1 - h)
+                chan = ch.compiled_args(self.listening(world), world.pos, world.heading)
+                stage = 1
+            else:
+                log.reserve(h)
+                stage = 2
+        log.n += rows
+        world.count_step(ns, h, accepted)
+
+    def step_staged(self, world: World) -> None:
+        """:meth:`step` stage by stage, each a compiled call with Python between (the
+        reference the tests compare :func:`pgta_step` with, and the route used under
+        ``NUMBA_DISABLE_JIT``)."""
         cfg = self.cfg
         n_genes = world.genome.shape[1]
         rng = world.streams["exchange"]
