@@ -183,6 +183,132 @@ def apply_noise(raw, gain, offset, normal, sd, out):  # pragma: no cover
             out[i, s] = min(1.0, max(0.0, v))
 
 
+_TABLE, _RAY, _ENKI, _NONE = 0, 1, 2, 3
+_MODEL_CODE = {"table": _TABLE, "ray": _RAY, "enki": _ENKI, "none": _NONE}
+
+
+@nb.njit(cache=True)
+def sense_kernel(
+    model,
+    pos,
+    heading,
+    cs,
+    body_r,
+    reach,
+    static,
+    static_group,
+    dynamic,
+    s_start,
+    s_items,
+    d_start,
+    d_items,
+    gap,
+    contact_gap,
+    contact_out,
+    wall_table,
+    cyl_table,
+    table_d0,
+    table_step,
+    mount_cs,
+    ray_cs,
+    ir_dist,
+    ray_weights,
+    ray_a,
+    ray_b,
+    enki_depth,
+    enki_m,
+    enki_x0,
+    enki_c,
+    enki_alpha,
+    ir_raw,
+    ir_gain,
+    ir_offset,
+    ir_noise,
+    ir_sd,
+    ir_out,
+    light_mount_cs,
+    lights,
+    light_min_d,
+    occluders,
+    light_raw,
+    light_gain,
+    light_offset,
+    light_noise,
+    light_sd,
+    light_out,
+):  # pragma: no cover
+    """Every reading of :meth:`Sensors.sense` in one compiled call: candidates and
+    bumpers, the IR model, light, then noise (at 100 robots the five calls and the Python
+    between them cost about 4 us a step). Returns the candidate counts of
+    :func:`~embodied.raycast.collect_candidates`; when one is negative its list was too
+    small and nothing after the candidates was computed."""
+    ms, md = collect_candidates(
+        pos,
+        body_r,
+        reach,
+        static,
+        dynamic,
+        s_start,
+        s_items,
+        d_start,
+        d_items,
+        gap,
+        contact_gap,
+        contact_out,
+    )
+    if ms < 0 or md < 0:
+        return ms, md
+    if model == _TABLE:
+        table_ir(
+            pos,
+            heading,
+            body_r,
+            static,
+            static_group,
+            dynamic,
+            s_start,
+            s_items,
+            d_start,
+            d_items,
+            wall_table,
+            cyl_table,
+            table_d0,
+            table_step,
+            ir_raw,
+        )
+    else:
+        cast_ir_rays(
+            pos,
+            cs,
+            body_r,
+            mount_cs,
+            ray_cs,
+            reach,
+            static,
+            dynamic,
+            s_start,
+            s_items,
+            d_start,
+            d_items,
+            ir_dist,
+            model == _RAY,
+            ray_weights,
+            ray_a,
+            ray_b,
+            ir_raw,
+        )
+        if model == _ENKI:
+            enki_response(ir_dist, enki_depth, enki_m, enki_x0, enki_c, reach, enki_alpha, ir_raw)
+    if ir_raw.shape[1]:
+        apply_noise(ir_raw, ir_gain, ir_offset, ir_noise, ir_sd, ir_out)
+    if light_raw.shape[1]:
+        light_readings(
+            pos, cs, body_r, light_mount_cs, lights, light_min_d, occluders, True, light_raw
+        )
+        apply_noise(light_raw, light_gain, light_offset, light_noise, light_sd, light_out)
+    return ms, md
+
+
 class Sensors:
     """All sensors of all robots; :meth:`sense` fills the world's reading arrays.
 
@@ -241,6 +367,10 @@ class Sensors:
                     raise ConfigError(
                         key, str(ir.table_cylinder_file), "the same distances as table_file"
                     )
+        # the kernel takes table arguments whatever the model: an empty stand-in without
+        self._model_code = _MODEL_CODE[ir.model]
+        none = IRTable(np.zeros((0, 0, 0)), 0.0, 1.0)
+        self._tables = (self.wall_table or none, self.cyl_table or none)
         self.ir_range = self.wall_table.extent + 1e-9 if self.wall_table is not None else ir.range
         self.ir_gain = 1.0 + ir.gain_sd * rng.standard_normal((n, self.n_ir))
         self.ir_offset = ir.offset_sd * rng.standard_normal((n, self.n_ir))
@@ -304,15 +434,22 @@ class Sensors:
             contact_out: (N,) bumper.
             rng: the ``sensor_noise`` generator.
         """
+        if self.noise_blocks.block.size:
+            row = self.noise_blocks.advance(rng)
+            self._ir_noise, self._light_noise, self._ground_noise = self._noise_rows[row]
         cfg = self.cfg.sensors
         ir = cfg.ir
-        r = self.cfg.robot.radius
+        wt, ct = self._tables
         while True:
-            ms, md = collect_candidates(
+            ms, md = sense_kernel(
+                self._model_code,
                 pos,
-                r,
+                heading,
+                heading_cs,
+                self.cfg.robot.radius,
                 self.ir_range,
                 sc.static,
+                sc.static_group,
                 sc.dynamic,
                 self._s_start,
                 self._s_items,
@@ -321,77 +458,31 @@ class Sensors:
                 self.gap,
                 ir.contact_gap,
                 contact_out,
-            )
-            if ms >= 0 and md >= 0:
-                break
-            self._s_items = np.zeros(max(self._s_items.size, 2 * (-1 - ms)), dtype=np.int64)
-            self._d_items = np.zeros(max(self._d_items.size, 2 * (-1 - md)), dtype=np.int64)
-        lists = (self._s_start, self._s_items, self._d_start, self._d_items)
-        if self.model == "table":
-            wt, ct = self.wall_table, self.cyl_table
-            table_ir(
-                pos,
-                heading,
-                r,
-                sc.static,
-                sc.static_group,
-                sc.dynamic,
-                *lists,
                 wt.values,
                 ct.values,
                 wt.d0,
                 wt.step,
-                self.ir_raw,
-            )
-        else:
-            cast_ir_rays(
-                pos,
-                heading_cs,
-                r,
                 self.ir_mount_cs,
                 self.ray_cs,
-                self.ir_range,
-                sc.static,
-                sc.dynamic,
-                *lists,
                 self.ir_dist,
-                self.model == "ray",
                 self.ray_weights,
                 ir.ray_a,
                 ir.ray_b,
+                ir.enki_depth,
+                ir.enki_m,
+                ir.enki_x0,
+                ir.enki_c,
+                self.enki_alpha,
                 self.ir_raw,
-            )
-            if self.model == "enki":
-                enki_response(
-                    self.ir_dist,
-                    ir.enki_depth,
-                    ir.enki_m,
-                    ir.enki_x0,
-                    ir.enki_c,
-                    self.ir_range,
-                    self.enki_alpha,
-                    self.ir_raw,
-                )
-        if self.noise_blocks.block.size:
-            row = self.noise_blocks.advance(rng)
-            self._ir_noise, self._light_noise, self._ground_noise = self._noise_rows[row]
-        if self.n_ir:
-            apply_noise(
-                self.ir_raw, self.ir_gain, self.ir_offset, self._ir_noise, cfg.ir.noise_sd, ir_out
-            )
-        if self.n_light:
-            light_readings(
-                pos,
-                heading_cs,
-                r,
+                self.ir_gain,
+                self.ir_offset,
+                self._ir_noise,
+                ir.noise_sd,
+                ir_out,
                 self.light_mount_cs,
                 self.lights,
                 cfg.light.min_distance,
                 sc.occluders,
-                True,
-                self.light_raw,
-            )
-            apply_noise(
                 self.light_raw,
                 self.light_gain,
                 self.light_offset,
@@ -399,6 +490,10 @@ class Sensors:
                 cfg.light.noise_sd,
                 light_out,
             )
+            if ms >= 0 and md >= 0:
+                return
+            self._s_items = np.zeros(max(self._s_items.size, 2 * (-1 - ms)), dtype=np.int64)
+            self._d_items = np.zeros(max(self._d_items.size, 2 * (-1 - md)), dtype=np.int64)
 
     def ground_noise_row(self) -> np.ndarray:
         """(N,) this step's standard normals for the ground sensor, drawn by :meth:`sense`
