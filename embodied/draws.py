@@ -71,14 +71,14 @@ def handle_generator(typingctx, handle):  # pragma: no cover
     return sig, codegen
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _fill_normal(handle, flat):  # pragma: no cover
     rng = handle_generator(handle)
     for i in range(flat.shape[0]):
         flat[i] = rng.standard_normal()
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _fill_uniform(handle, flat):  # pragma: no cover
     rng = handle_generator(handle)
     for i in range(flat.shape[0]):

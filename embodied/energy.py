@@ -21,7 +21,7 @@ import numba as nb
 __all__ = ["energy_step"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def energy_step(
     battery,
     enabled,

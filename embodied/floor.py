@@ -85,7 +85,7 @@ class Floor:
         )
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _inside_poly(x, y, poly, p0, p1):  # pragma: no cover
     inside = False
     j = p1 - 1
@@ -98,7 +98,7 @@ def _inside_poly(x, y, poly, p0, p1):  # pragma: no cover
     return inside
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def floor_under(
     pos,
     shape,

@@ -102,7 +102,7 @@ class VirtualEnergy(Measure):
         np.clip(performance, 0.0, 1.0, out=performance)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _phi_update(wheels, ir, rate, perf):  # pragma: no cover
     n = wheels.shape[0]
     for i in range(n):
@@ -123,7 +123,7 @@ class RunningPhi(Measure):
         _phi_update(p.wheels, p.ir, rate, performance)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _coverage_update(
     odo, blocked, cell, side, last, step, window_steps, rate, scale, mean, perf
 ):  # pragma: no cover

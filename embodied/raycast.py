@@ -201,7 +201,7 @@ def _convex(v: np.ndarray) -> bool:
     return bool(np.all(cross >= -1e-12))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def place_boxes(obj_pos, obj_angle, box_objects, box_local, out_seg):  # pragma: no cover
     """World-frame edges of each movable box (four per box, from its corners in its own
     frame ``box_local``) at its pose."""
@@ -218,7 +218,7 @@ def place_boxes(obj_pos, obj_angle, box_objects, box_local, out_seg):  # pragma:
             out_seg[4 * b + e, 3] = obj_pos[k, 1] + s * bx + c * by
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def collect_candidates(
     pos,
     body_r,
@@ -304,7 +304,7 @@ def collect_candidates(
     return ms, md
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def cast_ir_rays(
     pos,
     cs,
@@ -509,7 +509,7 @@ def cast_ir_rays(
                 out_raw[i, s] = min(1.0, v)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def table_ir(
     pos,
     heading,
@@ -634,7 +634,7 @@ def table_ir(
             out[i, s] = min(1.0, out[i, s])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _blocked(ax, ay, bx, by, seg, circ):  # pragma: no cover
     """Whether segment a-b crosses any occluding segment or circle (bounding boxes first).
 
@@ -660,7 +660,7 @@ def _blocked(ax, ay, bx, by, seg, circ):  # pragma: no cover
     return False
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def light_readings(
     pos, cs, body_r, mount_cs, lights, min_d, occluders, occlude, out
 ):  # pragma: no cover
@@ -716,7 +716,7 @@ def light_readings(
             out[i, s] = min(1.0, out[i, s])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def line_of_sight(pairs, n_pairs, pos, occluders, robots_block, dynamic, out):  # pragma: no cover
     """Whether each (sender, receiver) pair sees each other.
 

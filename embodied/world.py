@@ -13,6 +13,8 @@ One step (DESIGN.md section 2):
 
 After pymunk's substeps, everything through the energy phase (read-back, overlap
 projection, scene and floor update, batteries) is one compiled call, :func:`_settle`.
+The sensors' readings (:func:`embodied.sensors.sense_kernel`) and PGTA's exchange
+(:func:`embodied.exchange.pgta.pgta_step`) are one call each as well.
 
 State (N robots, G genes, M movable objects):
 
@@ -655,7 +657,7 @@ class World:
         self._after_physics()
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _settle(
     rec,
     cols,
@@ -812,7 +814,7 @@ def _settle(
     return moved, m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _percepts_to_inputs(
     grey,
     ground_noise,
@@ -866,7 +868,7 @@ def _percepts_to_inputs(
                 inputs[i, a] = contact[i]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _drive(
     commands,
     alive,
@@ -893,7 +895,7 @@ def _drive(
     pack_drive(ctl_vel, control_rows, cs, v, w)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _drive_speeds(commands, alive, noise, sd, top, wheel_base, wheels, v, w):  # pragma: no cover
     """Noisy wheel speeds (fraction of top speed) and the body's v (m/s), w (rad/s); the
     commands of robots that are not alive are zeroed first (multiplied by 0, as numpy's
@@ -910,7 +912,7 @@ def _drive_speeds(commands, alive, noise, sd, top, wheel_base, wheels, v, w):  #
         w[i] = (right - left) * top / wheel_base
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _odometry(odo, v, w, dt):  # pragma: no cover
     for i in range(odo.shape[0]):
         th = odo[i, 2] + 0.5 * w[i] * dt
@@ -919,7 +921,7 @@ def _odometry(odo, v, w, dt):  # pragma: no cover
         odo[i, 2] += w[i] * dt
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _first_nonfinite(pos, heading, commands, battery, performance, genome):  # pragma: no cover
     """(field, robot) of the first non-finite value in robot order, or (-1, -1).
 
@@ -987,7 +989,7 @@ def _static_segments(arena: Arena) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _in_poly(px, py, verts, p0, p1):  # pragma: no cover
     inside = False
     j = p1 - 1
@@ -1000,7 +1002,7 @@ def _in_poly(px, py, verts, p0, p1):  # pragma: no cover
     return inside
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _place_kernel(
     cand,
     r,

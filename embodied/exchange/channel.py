@@ -24,7 +24,7 @@ from embodied.raycast import Scene, line_of_sight
 __all__ = ["Channel"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _filter(
     pairs, dist, n, listening, heading, pos, cone, los_ok, use_los, loss, u_loss, keep
 ):  # pragma: no cover
@@ -50,7 +50,7 @@ def _filter(
     return m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _compact(pairs, dist, n, keep, out_pairs, out_dist):  # pragma: no cover
     m = 0
     for p in range(n):
@@ -62,7 +62,7 @@ def _compact(pairs, dist, n, keep, out_pairs, out_dist):  # pragma: no cover
     return m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _count_per_receiver(pairs, n, n_robots, counts):  # pragma: no cover
     counts[:] = 0
     worst = 0
@@ -72,7 +72,7 @@ def _count_per_receiver(pairs, n, n_robots, counts):  # pragma: no cover
     return worst
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _cap_per_receiver(pairs, n, counts, cap, priority, keep):  # pragma: no cover
     """Keep, for each receiver over ``cap``, its ``cap`` messages of lowest priority."""
     n_robots = counts.shape[0]
@@ -100,7 +100,7 @@ def _cap_per_receiver(pairs, n, counts, cap, priority, keep):  # pragma: no cove
             keep[idx[ranks[q]]] = False
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _near_pairs(
     own_grid,
     pos,
@@ -134,7 +134,7 @@ def _near_pairs(
     return n
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _kept_pairs(
     pairs,
     dist,
@@ -159,7 +159,7 @@ def _kept_pairs(
     return m, worst
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _capped_pairs(
     pairs, dist, m, counts, cap, priority, keep, out_pairs, out_dist
 ):  # pragma: no cover
@@ -170,7 +170,7 @@ def _capped_pairs(
     return _compact(pairs, dist, m, keep, out_pairs, out_dist)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def deliver_compiled(
     handle,
     senders,

@@ -37,7 +37,7 @@ __all__ = ["SELECTIONS", "Medea", "store_receive"]
 SELECTIONS = {"random": 0, "first": 1, "best": 2, "proportional": 3, "tournament": 4}
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def store_receive(
     pairs,
     dist,
@@ -113,7 +113,7 @@ def store_receive(
     return stored, row - log_start
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _pick(r, st_perf, count, mode, t_size, u_sel, u_tour, q):  # pragma: no cover
     if mode == 0:
         return min(int(u_sel[q] * count), count - 1)
@@ -155,7 +155,7 @@ def _pick(r, st_perf, count, mode, t_size, u_sel, u_tour, q):  # pragma: no cove
     return best_k
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def replace_genomes(
     robots,
     mode,

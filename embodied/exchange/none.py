@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["NoExchange"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _mutate_some(
     alive, rate, u, u_locus, normals, sigma, lower, upper, reflect, genome, source, time, step
 ):  # pragma: no cover

@@ -16,7 +16,7 @@ __all__ = ["BOUNDS", "bound", "bound_array", "mutate_value"]
 BOUNDS = {"clip": 0, "reflect": 1}
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def bound(x: float, lo: float, hi: float, reflect: bool) -> float:
     """Keep x in [lo, hi] by clipping or by reflecting at the bounds (repeatedly)."""
     if lo >= hi:
@@ -30,7 +30,7 @@ def bound(x: float, lo: float, hi: float, reflect: bool) -> float:
     return lo + y
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def mutate_value(
     value: float, normal: float, sigma: float, lo: float, hi: float, reflect: bool
 ) -> float:

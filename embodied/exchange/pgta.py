@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["PGTA", "choose_senders", "pgta_step", "receive_genes"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def choose_senders(
     alive,
     perf,
@@ -78,7 +78,7 @@ def choose_senders(
     return m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def receive_genes(
     pairs,
     dist,
@@ -161,7 +161,7 @@ def receive_genes(
     return acc_count, row - log_start
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def pgta_step(
     stage,
     ns,
