@@ -238,8 +238,8 @@ def sense_kernel(
     light_out,
 ):  # pragma: no cover
     """Every reading of :meth:`Sensors.sense` in one compiled call: candidates and
-    bumpers, the IR model, light, then noise (at 100 robots the five calls and the Python
-    between them cost about 4 us a step). Returns the candidate counts of
+    bumpers, the IR model, light, then noise (it replaced five calls with Python between
+    them: 40.1 -> 37.9 us in the step at 100 robots). Returns the candidate counts of
     :func:`~embodied.raycast.collect_candidates`; when one is negative its list was too
     small and nothing after the candidates was computed."""
     ms, md = collect_candidates(
@@ -367,7 +367,7 @@ class Sensors:
                     raise ConfigError(
                         key, str(ir.table_cylinder_file), "the same distances as table_file"
                     )
-        # the kernel takes table arguments whatever the model: an empty stand-in without
+        # the kernel takes table arguments whatever the model (empty ones without a table)
         self._model_code = _MODEL_CODE[ir.model]
         none = IRTable(np.zeros((0, 0, 0)), 0.0, 1.0)
         self._tables = (self.wall_table or none, self.cyl_table or none)

@@ -227,7 +227,7 @@ def pgta_step(
     without compiled code), in the same order from the same generators (``ex`` and
     ``mut`` are :func:`~embodied.draws.bitgen_handle` of the exchange and mutation
     streams), so both give the same run. At 100 robots the staged route's Python and
-    six calls were about a third of the exchange's cost.
+    six calls were about a quarter of the exchange's cost.
 
     A call can stop early for more room and be called again from where it stopped:
     ``stage`` 0 starts the step, 1 redoes the delivery (senders ``ns`` kept), 2 does the
