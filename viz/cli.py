@@ -11,38 +11,35 @@ viewer or only the arena view.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import shutil
-import socket
-import subprocess
+import os
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
+
+from embodied.config import ConfigError
+from viz.procs import HOST, ViewerUnavailable, free_port, start, stop_signals, viewer_ready
 
 __all__ = ["recordings_of", "snapshot", "view_main"]
 
 
-def recordings_of(folder: Path) -> list[Path]:
-    """The recordings of a run folder (first session first), or of one .rrd path."""
-    if folder.is_file() and folder.suffix == ".rrd":
-        return [folder]
-    first = folder / "recording.rrd"
+def recordings_of(path: Path) -> list[Path]:
+    """The recordings of a run folder (first session first: ``recording.rrd``, then the
+    ``recording.partN.rrd`` of resumed sessions), or of one ``.rrd`` file (with its own
+    ``.partN.rrd`` siblings, as a run with ``--rrd FILE`` writes them)."""
+    if path.is_file():
+        first, folder, stem = path, path.parent, path.stem
+    else:
+        first, folder, stem = path / "recording.rrd", path, "recording"
     parts = sorted(
-        folder.glob("recording.part*.rrd"), key=lambda p: int(p.stem.split("part")[-1] or 0)
+        folder.glob(f"{stem}.part*.rrd"), key=lambda p: int(p.stem.rsplit("part", 1)[-1] or 0)
     )
     return ([first] if first.exists() else []) + parts
 
 
-def _rerun() -> str:
-    exe = Path(sys.executable).with_name("rerun")
-    return str(exe) if exe.exists() else (shutil.which("rerun") or "rerun")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+# rerun shows its log messages as toasts over the views; a snapshot wants none of them
+_QUIET = {"RUST_LOG": "error"}
 
 
 def snapshot(
@@ -55,119 +52,163 @@ def snapshot(
 ) -> Path:
     """Render the run's recording at ``step`` to a PNG through a headless viewer.
 
+    The viewer is the rerun binary with ``--headless`` (software Vulkan works: Mesa's
+    lavapipe), on 127.0.0.1, stopped with its process group whatever happens.
+
     Raises:
-        RuntimeError: no recording, or the headless viewer could not start (no Vulkan).
+        ViewerUnavailable: no renderer (no Vulkan driver), or the viewer stopped.
+        ConfigError: no recording there, ``step`` outside the logged steps, no such view.
     """
     import rerun as rr
 
     files = recordings_of(folder)
     if not files:
-        raise RuntimeError(f"no recording in {folder}")
-    port = _free_port()
-    proc = subprocess.Popen(
-        [
-            _rerun(),
-            "--headless",
-            "--renderer",
-            "vulkan",
-            "--window-size",
-            f"{size[0]}x{size[1]}",
-            "--port",
-            str(port),
-            "--hide-welcome-screen",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
+        raise ConfigError("RUN", str(folder), "a run folder holding recording.rrd, or an .rrd file")
+    port = free_port()
+    url = f"rerun+http://{HOST}:{port}/proxy"
+    old = {k: os.environ.get(k) for k in _QUIET}
+    os.environ.update(_QUIET)
     try:
+        proc = start(
+            [
+                "--headless",
+                "--renderer",
+                "vulkan",
+                "--bind",
+                HOST,
+                "--port",
+                str(port),
+                "--window-size",
+                f"{size[0]}x{size[1]}",
+                "--hide-welcome-screen",
+            ],
+            "the headless viewer",
+            port,
+            ready=viewer_ready(url),
+            timeout=timeout,
+            option="--png",
+        )
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    try:
+        client = rr.experimental.ViewerClient(url)
+        client.open([str(f.resolve()) for f in files])
         deadline = time.monotonic() + timeout
-        client = None
-        while time.monotonic() < deadline:
-            if proc.poll() is not None:
-                err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-                raise RuntimeError(
-                    "the headless viewer exited (is a Vulkan driver installed? "
-                    f"e.g. mesa-vulkan-drivers): {err.strip()[-300:]}"
-                )
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    client = rr.experimental.ViewerClient(f"rerun+http://127.0.0.1:{port}/proxy")
-                    break
-            time.sleep(0.1)
-        if client is None:
-            raise RuntimeError("the headless viewer did not start in time")
-        client.open([str(f) for f in files])
         state = client.get_state()
+        while (state.loading or not _steps(state)) and time.monotonic() < deadline:
+            time.sleep(0.2)
+            state = client.get_state()
+        lo, hi = _steps(state) or (0, 0)
         if step is None:
-            rec = state.recordings[0]
-            step = max(t.end for t in rec.timelines if t.name == "step")
+            step = hi
+        elif not lo <= step <= hi:
+            raise ConfigError("--step", step, f"a logged step, from {lo} to {hi}")
         client.set_time("step", sequence=int(step), play_state="paused")
-        time.sleep(1.0)  # let the viewer fetch the chunks around the cursor
+        # the top bar holds only menus and badges ("Software rasterizer"): not for a figure
+        client.run_command("ui.toggle_top_panel")
         view_id = None
         if view != "all":
             names = {v.name: v.view_id for v in client.get_state().views}
             if view not in names:
-                raise RuntimeError(f"no view {view!r}; views: {', '.join(sorted(names))}")
+                raise ConfigError("--view", view, "all or one of " + ", ".join(sorted(names)))
             view_id = names[view]
-        png = client.take_screenshot(view_id)
-        out.write_bytes(png)
+        time.sleep(1.0)  # let the viewer fetch the chunks around the cursor
+        out.write_bytes(client.take_screenshot(view_id))
         return out
+    except (ConnectionError, RuntimeError, TimeoutError) as exc:
+        why = proc.failure() if not proc.alive() else f"the headless viewer failed: {exc}"
+        raise ViewerUnavailable(why, "--png") from None
     finally:
-        proc.terminate()
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=10)
-        if proc.poll() is None:
-            proc.kill()
+        proc.stop()
+
+
+def _steps(state) -> tuple[int, int] | None:
+    for rec in state.recordings:
+        for t in rec.timelines:
+            if t.name == "step" and t.start is not None and t.end is not None:
+                return int(t.start), int(t.end)
+    return None
 
 
 def view_main(argv: Sequence[str]) -> int:
-    p = argparse.ArgumentParser(prog="embodied view", description=__doc__.split("\n\n")[0])
-    p.add_argument("folder", type=Path, help="a run folder (or a .rrd file)")
+    """``embodied view RUN [--png OUT | --serve]``; returns the exit status."""
+    p = _Parser(prog="embodied view", description=__doc__.split("\n\n")[0])
+    p.add_argument("run", metavar="RUN", type=Path, help="a run folder, or an .rrd file")
     p.add_argument("--png", type=Path, metavar="OUT", help="render a snapshot instead")
     p.add_argument("--step", type=int, help="snapshot at this step (default: the last)")
     p.add_argument("--size", default="1280x720", help="snapshot size in pixels, WxH")
     p.add_argument("--view", default="all", help="snapshot one view: arena, performance, ...")
     p.add_argument("--serve", action="store_true", help="serve the web viewer on 127.0.0.1")
     a = p.parse_args(list(argv))
-    files = recordings_of(a.folder)
-    if not files:
-        print(
-            f"error: --folder {a.folder}: no recording.rrd there (was it run with --no-rrd?)",
-            file=sys.stderr,
-        )
+    try:
+        return _view(a)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
+
+
+def _view(a: argparse.Namespace) -> int:
+    files = recordings_of(a.run)
+    if not files:
+        what = "no such file or folder" if not a.run.exists() else "no recording.rrd there"
+        raise ConfigError(
+            "RUN",
+            str(a.run),
+            f"a run folder holding recording.rrd, or an .rrd file ({what}; "
+            "was it run with --no-rrd?)",
+        )
     if a.png is not None:
         try:
             w, h = (int(x) for x in a.size.lower().split("x"))
+            if not (16 <= w <= 8192 and 16 <= h <= 8192):
+                raise ValueError
         except ValueError:
-            print(f"error: --size = {a.size!r}: WxH in pixels, e.g. 1280x720", file=sys.stderr)
-            return 2
-        try:
-            snapshot(a.folder, a.png, a.step, (w, h), a.view)
-        except RuntimeError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
+            raise ConfigError(
+                "--size", a.size, "WxH in pixels, 16 to 8192 each, e.g. 1280x720"
+            ) from None
+        if a.step is not None and a.step < 0:
+            raise ConfigError("--step", a.step, "a logged step, 0 or more")
+        if a.png.parent and not a.png.parent.is_dir():
+            raise ConfigError("--png", str(a.png), "a file in an existing folder")
+        with stop_signals() as stopped:
+            snapshot(a.run, a.png, a.step, (w, h), a.view)
+            if stopped():
+                return 130
         print(f"wrote {a.png}")
         return 0
+    paths = [str(f) for f in files]
     if a.serve:
-        grpc, web = _free_port(), _free_port()
-        cmd = [
-            _rerun(),
-            "--serve-web",
-            "--bind",
-            "127.0.0.1",
-            "--port",
-            str(grpc),
-            "--web-viewer-port",
-            str(web),
-            *map(str, files),
-        ]
-        print(
-            f"web viewer: http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}"
-            "%2Fproxy  (Ctrl-C to stop)",
-            flush=True,
+        from viz.logger import serve_web
+
+        proc, url = serve_web(0, 0, quiet=True, files=paths)
+        print(f"web viewer: {url}  (Ctrl-C to stop)", flush=True)
+        what = "the web viewer server"
+    else:
+        port = free_port()
+        proc = start(
+            ["--bind", HOST, "--port", str(port), *paths],
+            "the viewer",
+            port,
+            ready=viewer_ready(f"rerun+http://{HOST}:{port}/proxy"),
+            option="RUN",
         )
-        with contextlib.suppress(KeyboardInterrupt):
-            subprocess.run(cmd, check=False)
-        return 0
-    return subprocess.run([_rerun(), *map(str, files)], check=False).returncode
+        what = "the viewer"
+    try:
+        with stop_signals() as stopped:
+            proc.wait(stopped)
+            code = 130 if stopped() else 0
+    finally:
+        proc.stop()
+    if code == 0 and proc.proc.returncode not in (0, None, -15):
+        print(f"error: {what} exited with status {proc.proc.returncode}", file=sys.stderr)
+        return 1
+    return code
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {message} (see --help)\n")

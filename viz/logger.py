@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import contextlib
 import math
-import subprocess
+import socket
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -33,8 +34,18 @@ import rerun.blueprint as rrb
 from embodied.arena import Box, ChargingStation, Circle, Cylinder, Polygon, PoweredFloor, Rect, Wall
 from embodied.metrics import population_metrics
 from embodied.world import World
+from viz.procs import (
+    HOST,
+    RerunProcess,
+    ViewerUnavailable,
+    free_port,
+    port_free,
+    start,
+    stop_signals,
+    viewer_ready,
+)
 
-__all__ = ["SERIES", "RerunLogger", "blueprint", "colormap"]
+__all__ = ["SERIES", "RerunLogger", "blueprint", "colormap", "serve_web", "spawn_viewer"]
 
 SERIES = {
     "performance/mean": "mean_performance",
@@ -45,6 +56,18 @@ SERIES = {
     "genes/sent": "genes_sent",
     "genes/accepted": "genes_accepted",
     "diversity": "diversity",
+}
+
+# legend name and colour of each series: mid-tone colours readable on dark and light themes
+SERIES_STYLE = {
+    "performance/mean": ("mean", (31, 119, 180)),
+    "performance/min": ("min", (214, 39, 40)),
+    "performance/max": ("max", (44, 160, 44)),
+    "battery": ("mean battery (fraction of capacity)", (230, 120, 0)),
+    "active": ("active robots", (44, 160, 44)),
+    "genes/sent": ("sent", (31, 119, 180)),
+    "genes/accepted": ("accepted", (200, 60, 160)),
+    "diversity": ("genetic diversity", (148, 103, 189)),
 }
 
 # viridis-like anchors, from 0 to 1
@@ -100,8 +123,33 @@ def _hsv(h: np.ndarray, s: float, v: float) -> np.ndarray:
     return np.column_stack([rgb * 255, np.full(len(h), 255)]).astype(np.uint8)
 
 
-def blueprint(bounds: tuple[float, float, float, float] | None = None) -> rrb.Blueprint:
-    """Arena view on the left (framing the arena's bounds), time series on the right."""
+def _series_view(origin: str, name: str, contents: Any = None, y: Any = None) -> Any:
+    """A time series over the whole run (rerun's default follows ~1,000 steps around the
+    time cursor), optionally on a fixed y range."""
+    whole = rr.TimeRange(
+        start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
+    )
+    return rrb.TimeSeriesView(
+        origin=origin,
+        name=name,
+        contents=contents if contents is not None else "$origin/**",
+        axis_x=rrb.TimeAxis(view_range=whole),
+        axis_y=rrb.ScalarAxis(range=y) if y is not None else None,
+        time_ranges=[
+            rrb.VisibleTimeRange(
+                "step", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
+            )
+        ],
+        plot_legend=rrb.PlotLegend(corner="LeftTop"),
+    )
+
+
+def blueprint(
+    bounds: tuple[float, float, float, float] | None = None, robots: int | None = None
+) -> rrb.Blueprint:
+    """Arena view on the left (framing the arena's bounds), time series on the right, each
+    on an axis that suits it: performance, genes per interval, active robots (0 to
+    ``robots``), mean battery and genetic diversity (fractions, 0 to 1)."""
     arena_view = rrb.Spatial2DView(origin="arena", name="arena")
     if bounds is not None:
         x0, y0, x1, y1 = bounds
@@ -117,12 +165,20 @@ def blueprint(bounds: tuple[float, float, float, float] | None = None) -> rrb.Bl
         rrb.Horizontal(
             arena_view,
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="metrics/performance", name="performance"),
-                rrb.TimeSeriesView(origin="metrics/genes", name="genes per interval"),
-                rrb.TimeSeriesView(
-                    origin="metrics",
-                    contents=["metrics/active", "metrics/battery", "metrics/diversity"],
-                    name="population",
+                _series_view("metrics/performance", "performance"),
+                _series_view("metrics/genes", "genes per interval"),
+                rrb.Horizontal(
+                    _series_view(
+                        "metrics/active",
+                        "active robots",
+                        y=(0.0, float(robots) * 1.05) if robots else None,
+                    ),
+                    _series_view(
+                        "metrics",
+                        "battery and diversity",
+                        contents=["metrics/battery", "metrics/diversity"],
+                        y=(0.0, 1.05),
+                    ),
                 ),
             ),
             column_shares=[3, 2],
@@ -134,15 +190,31 @@ def blueprint(bounds: tuple[float, float, float, float] | None = None) -> rrb.Bl
 class RerunLogger:
     """Observer that logs a world to rerun.
 
+    The recording file gets everything; a live sink (the native viewer with ``spawn``,
+    the web viewer's server with ``serve``) gets the same data on a second stream, so
+    that losing the viewer (its window closed, the process gone) only drops that stream:
+    a warning, and the run and its file carry on. Flushes to a live sink are bounded
+    (``LIVE_FLUSH_S``), so a run never blocks on a viewer.
+
     Args:
         world: the world to watch.
         scenario: application name shown in the viewer.
         path: recording file to write, or None.
-        spawn: spawn the native viewer and stream to it.
-        serve: serve the web viewer on 127.0.0.1 (through the ``rerun`` command).
+        spawn: spawn the native viewer (127.0.0.1, a free port) and stream to it.
+        serve: serve the web viewer on 127.0.0.1 (ports ``serve_port`` and ``web_port``,
+            or free ones, said plainly, if those are taken) and stream to it.
         recording_id: rerun recording id (a resumed run reuses its run's id).
         every: frame cadence (default ``viz.every``).
+        quiet: print nothing but warnings.
+        viewer_optional: if the viewer or server cannot start, warn and go on recording
+            to ``path`` instead of raising.
+
+    Raises:
+        ViewerUnavailable: a viewer or server could not start (no display, no Vulkan
+            driver, ...), before anything is written.
     """
+
+    LIVE_FLUSH_S = 15.0
 
     def __init__(
         self,
@@ -156,26 +228,51 @@ class RerunLogger:
         quiet: bool = True,
         serve_port: int = 9876,
         web_port: int = 9090,
+        viewer_optional: bool = False,
     ) -> None:
         self.cfg = world.cfg
         self.every = every or world.cfg.viz.every
         self.record_every = world.cfg.record.every
         self.path = Path(path) if path is not None else None
-        self.rec = rr.RecordingStream(f"embodied-{scenario}", recording_id=recording_id)
-        sinks: list[Any] = []
-        self._server: subprocess.Popen[bytes] | None = None
-        if self.path is not None:
-            sinks.append(rr.FileSink(str(self.path)))
-        if serve:
-            self._server = serve_web(serve_port, web_port, quiet=quiet)
-            sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{serve_port}/proxy"))
-        if spawn:
-            rr.spawn(connect=False, executable_path=_rerun_executable())
-            sinks.append(rr.GrpcSink())
-        if not sinks:
+        self.quiet = quiet
+        self.url: str | None = None
+        self._procs: list[RerunProcess] = []
+        live_urls: list[str] = []
+        try:
+            if serve:
+                server, self.url = serve_web(serve_port, web_port, quiet=quiet)
+                self._procs.append(server)
+                live_urls.append(f"rerun+http://{HOST}:{server.port}/proxy")
+            if spawn:
+                viewer = spawn_viewer()
+                self._procs.append(viewer)
+                live_urls.append(f"rerun+http://{HOST}:{viewer.port}/proxy")
+        except ViewerUnavailable as exc:
+            self.stop_server()
+            live_urls = []
+            if not viewer_optional or self.path is None:
+                raise
+            _warn(f"{exc}; the run goes on, recording to {self.path}")
+        if self.path is None and not live_urls:
             raise ValueError("RerunLogger needs a path, spawn or serve")
-        self.rec.set_sinks(*sinks)
-        self.rec.send_blueprint(blueprint(world.arena.bounds))
+        app = f"embodied-{scenario}"
+        self.rec = rr.RecordingStream(app, recording_id=recording_id)
+        self.live: rr.RecordingStream | None = None
+        if self.path is not None:
+            self.rec.set_sinks(rr.FileSink(str(self.path)))
+            if live_urls:
+                self.live = rr.RecordingStream(app, recording_id=recording_id)
+                self.live.set_sinks(*(rr.GrpcSink(u) for u in live_urls))
+        else:
+            self.rec.set_sinks(*(rr.GrpcSink(u) for u in live_urls))
+            self.live = self.rec
+        self._streams = [self.rec]
+        if self.live is not None and self.live is not self.rec:
+            self._streams.append(self.live)
+        self._out = _Tee(self)
+        bp = blueprint(world.arena.bounds, world.n)
+        for r in self._streams:
+            r.send_blueprint(bp)
         self._series: dict[str, list[float]] = {k: [] for k in SERIES}
         self._series_steps: list[int] = []
         self._sent = self._accepted = 0
@@ -194,13 +291,16 @@ class RerunLogger:
                 "stations",
             )
         }
-        self.batch = 10 if (spawn or serve) else 100
+        self.batch = 10 if self.live is not None else 100
         self._closed = False
         self.frames = 0
+        self.step = 0
+        self.viewer_lost: str | None = None
 
     # ------------------------------------------------------------------ observer
 
     def on_start(self, world: World) -> None:
+        self.step = world.step_index
         self._log_static(world)
         self._log_constant_parts(world)
         self._frame(world)
@@ -214,7 +314,7 @@ class RerunLogger:
             acc = ints if len(ints) == world.step_accepted else ints[ints[:, 4] == 1]
             if len(acc):
                 self._transfers.append(acc[:, 1:3].copy())
-        t = world.step_index
+        t = self.step = world.step_index
         if t % self.record_every == 0:
             self._collect_series(world)
         if t % self.every == 0:
@@ -228,39 +328,93 @@ class RerunLogger:
         self.close()
 
     def close(self) -> None:
-        """Send what is buffered and close the recording (and the web server, if any)."""
+        """Send what is buffered and close the recording. Never raises for a viewer: a
+        live sink gets at most ``LIVE_FLUSH_S`` seconds; its processes stay up (see
+        :meth:`serve_until_interrupted`)."""
         if self._closed:
             return
         self._closed = True
         self._flush_frames()
         self._flush_series()
-        self.rec.flush()
-        if self._server is None:
+        if self.live is not None and self.live is not self.rec:
+            self._flush_live()
+        if self.path is not None:
+            self.rec.flush(timeout_sec=120.0)  # a file: bounded only against a hung disk
             self.rec.disconnect()
+        elif self.live is not None:
+            self._flush_live()
 
-    def serve_until_interrupted(self) -> None:
-        """Keep the web viewer up after the run until Ctrl-C, then stop it."""
-        if self._server is None:
+    def _flush_live(self) -> None:
+        live = self.live
+        if live is None:
             return
-        print("the web viewer stays up; press Ctrl-C to stop it", flush=True)
-        with contextlib.suppress(KeyboardInterrupt):
-            self._server.wait()
+        deadline = time.monotonic() + self.LIVE_FLUSH_S
+        while True:
+            if self._check_live():
+                return
+            try:
+                live.flush(timeout_sec=min(1.0, max(0.0, deadline - time.monotonic())))
+                return
+            except Exception as exc:  # rerun raises RuntimeError for a timeout or a lost sink
+                if "unable to connect" in str(exc) or time.monotonic() >= deadline:
+                    self._lose_viewer(
+                        f"did not take the last data within {self.LIVE_FLUSH_S:.0f} s"
+                        if time.monotonic() >= deadline
+                        else "cannot be reached"
+                    )
+                    return
+
+    def _check_live(self) -> bool:
+        """Whether the live sink is lost (its process exited); warns once if so."""
+        if self.live is None:
+            return True
+        gone = next((p for p in self._procs if not p.alive()), None)
+        if gone is not None:
+            self._lose_viewer("was closed" if gone.proc.returncode == 0 else "exited")
+            return True
+        return False
+
+    def _lose_viewer(self, why: str) -> None:
+        what = " and ".join(p.what for p in self._procs) or "the viewer"
+        self.viewer_lost = f"{what} {why} at step {self.step}"
+        tail = f"; the run goes on, recording to {self.path}" if self.path else ""
+        _warn(self.viewer_lost + tail)
+        live, self.live = self.live, None
+        self._streams = [r for r in self._streams if r is not live]
+        if live is not None:
+            # disconnecting waits for a last connection attempt: not on the run's time
+            threading.Thread(target=live.disconnect, daemon=True).start()
+
+    def serve_until_interrupted(self, wait: bool = True) -> None:
+        """After the run: keep the viewer window or the web viewer up until the user
+        closes the window or presses Ctrl-C (or the process gets SIGTERM), then stop every
+        rerun process this logger started. ``wait=False`` stops them at once."""
+        alive = [p for p in self._procs if p.alive()]
+        if wait and alive:
+            if any(p.what == WEB for p in alive):
+                msg = f"the web viewer stays up at {self.url}; press Ctrl-C to stop it"
+            else:
+                msg = "the viewer stays open: close its window (or press Ctrl-C) to end"
+            if not self.quiet:
+                print(msg, flush=True)
+            with stop_signals() as stopped:
+                for p in alive:
+                    p.wait(stopped)
         self.stop_server()
 
     def stop_server(self) -> None:
-        if self._server is not None and self._server.poll() is None:
-            self.rec.disconnect()
-            self._server.terminate()
-            try:
-                self._server.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self._server.kill()
-        self._server = None
+        """Stop every rerun process this logger started (with their process groups)."""
+        if self.live is not None:
+            with contextlib.suppress(Exception):
+                self.live.flush(timeout_sec=0.0)
+        for p in self._procs:
+            p.stop()
+        self._procs = []
 
     # ------------------------------------------------------------------ logging
 
     def _log_static(self, world: World) -> None:
-        rec, a = self.rec, world.arena
+        rec, a = self._out, world.arena
         boundary = np.asarray(a.boundary, dtype=float)
         rec.log(
             "arena/walls",
@@ -364,7 +518,11 @@ class RerunLogger:
 
     def _log_constant_parts(self, world: World) -> None:
         """Components that never change are logged once, statically."""
-        rec, r, n = self.rec, world.cfg.robot.radius, world.n
+        rec, r, n = self._out, world.cfg.robot.radius, world.n
+        for path, (name, color) in SERIES_STYLE.items():
+            rec.log(
+                f"metrics/{path}", rr.SeriesLines(names=name, colors=[color], widths=2), static=True
+            )
         rec.log(
             "arena/robots",
             rr.Points2D.from_fields(
@@ -448,7 +606,7 @@ class RerunLogger:
                 ]
             )
         if self.cfg.viz.rays_of:
-            self.rec.set_time("step", sequence=world.step_index)
+            self._out.set_time("step", sequence=world.step_index)
             self._log_rays(world)
         self.frames += 1
         if len(b["step"]) >= self.batch:
@@ -459,11 +617,13 @@ class RerunLogger:
         k = len(b["step"])
         if not k:
             return
+        if self.live is not None:
+            self._check_live()
         idx = [
             rr.TimeColumn("step", sequence=b["step"]),
             rr.TimeColumn("sim_time", duration=b["time"]),
         ]
-        send = self.rec.send_columns
+        send = self._out.send_columns
         n = len(b["pos"][0])
         send(
             "arena/robots",
@@ -534,7 +694,7 @@ class RerunLogger:
                     d = s.ir_dist[i, k, j] if s.ir_dist.shape[2] > j else s.ir_range
                     e = o + d * np.array([math.cos(m + rel), math.sin(m + rel)])
                     strips.append(_flip(np.vstack([o, e])))
-        self.rec.log("arena/rays", rr.LineStrips2D(strips, colors=[[255, 120, 0]], radii=[0.0005]))
+        self._out.log("arena/rays", rr.LineStrips2D(strips, colors=[[255, 120, 0]], radii=[0.0005]))
 
     def _collect_series(self, world: World) -> None:
         row = population_metrics(world, self._sent, 0, self._accepted)
@@ -550,11 +710,35 @@ class RerunLogger:
             return
         steps = rr.TimeColumn("step", sequence=self._series_steps)
         for path, values in self._series.items():
-            self.rec.send_columns(
+            self._out.send_columns(
                 f"metrics/{path}", indexes=[steps], columns=rr.Scalars.columns(scalars=values)
             )
             values.clear()
         self._series_steps = []
+
+
+class _Tee:
+    """``log``/``send_columns``/``set_time`` on every stream of a logger (the file and
+    the live sink); a lost live sink leaves the list, so calls stop reaching it."""
+
+    def __init__(self, logger: RerunLogger) -> None:
+        self._logger = logger
+
+    def log(self, *args: Any, **kwargs: Any) -> None:
+        for r in self._logger._streams:
+            r.log(*args, **kwargs)
+
+    def send_columns(self, *args: Any, **kwargs: Any) -> None:
+        for r in self._logger._streams:
+            r.send_columns(*args, **kwargs)
+
+    def set_time(self, *args: Any, **kwargs: Any) -> None:
+        for r in self._logger._streams:
+            r.set_time(*args, **kwargs)
+
+
+def _warn(msg: str) -> None:
+    print(f"warning: {msg}", file=sys.stderr, flush=True)
 
 
 def _flip(xy: np.ndarray) -> np.ndarray:
@@ -563,47 +747,73 @@ def _flip(xy: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rerun_executable() -> str | None:
-    exe = Path(sys.executable).with_name("rerun")
-    return str(exe) if exe.exists() else None
+WEB = "the web viewer server"
+
+
+def spawn_viewer(timeout: float = 60.0) -> RerunProcess:
+    """Start the native viewer on 127.0.0.1 (a free port) and wait until it draws.
+
+    Raises:
+        ViewerUnavailable: no display, no Vulkan/OpenGL driver, or it did not start.
+    """
+    port = free_port()
+    return start(
+        ["--bind", HOST, "--port", str(port), "--expect-data-soon", "--hide-welcome-screen"],
+        "the viewer",
+        port,
+        ready=viewer_ready(f"rerun+http://{HOST}:{port}/proxy"),
+        timeout=timeout,
+        option="--viewer",
+    )
 
 
 def serve_web(
-    grpc_port: int = 9876, web_port: int = 9090, quiet: bool = False, wait: float = 10.0
-) -> subprocess.Popen[bytes]:
+    grpc_port: int = 9876,
+    web_port: int = 9090,
+    quiet: bool = False,
+    wait: float = 30.0,
+    files: list[str] | None = None,
+) -> tuple[RerunProcess, str]:
     """Start ``rerun --serve-web`` bound to 127.0.0.1 and wait until it listens.
 
-    rerun's Python serve functions bind 0.0.0.0 with no host argument, so the ``rerun``
-    command is used instead. Prints the viewer URL unless ``quiet``.
-    """
-    import socket
+    rerun's Python serve functions bind 0.0.0.0 with no host argument, so the rerun
+    binary is used instead. A port already in use (a stale server, another program) is
+    never shared: a free port is taken instead and said on stderr. Prints the viewer URL
+    unless ``quiet``. Returns the process and the URL.
 
-    exe = _rerun_executable() or "rerun"
-    proc = subprocess.Popen(
+    Raises:
+        ViewerUnavailable: the server could not start.
+    """
+    ports = []
+    for want, name in ((grpc_port, "gRPC"), (web_port, "web page")):
+        got = want if want and want not in ports and port_free(want) else free_port()
+        if want and got != want:
+            _warn(f"port {want} for the {name} is in use; using port {got} instead")
+        ports.append(got)
+    grpc, web = ports
+
+    def web_up(p: RerunProcess) -> bool:
+        with socket.socket() as s:
+            return s.connect_ex((HOST, web)) == 0
+
+    proc = start(
         [
-            exe,
             "--serve-web",
             "--bind",
-            "127.0.0.1",
+            HOST,
             "--port",
-            str(grpc_port),
+            str(grpc),
             "--web-viewer-port",
-            str(web_port),
+            str(web),
+            *(files or []),
         ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        WEB,
+        grpc,
+        ready=web_up,
+        timeout=wait,
+        option="--serve",
     )
-    deadline = time.monotonic() + wait
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", grpc_port)) == 0:
-                break
-        if proc.poll() is not None:
-            raise RuntimeError(f"rerun --serve-web exited with {proc.returncode}")
-        time.sleep(0.1)
+    url = f"http://{HOST}:{web}/?url=rerun%2Bhttp%3A%2F%2F{HOST}%3A{grpc}%2Fproxy"
     if not quiet:
-        url = (
-            f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
-        )
         print(f"web viewer: {url}", flush=True)
-    return proc
+    return proc, url
