@@ -70,6 +70,11 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
         "--serve", action="store_true", help="serve the web viewer on 127.0.0.1 and print its URL"
     )
     v.add_argument(
+        "--viewer-optional",
+        action="store_true",
+        help="with --viewer/--serve: if no viewer can start, warn and run anyway",
+    )
+    v.add_argument(
         "--rrd", type=Path, metavar="FILE", help="recording file (default in the run folder)"
     )
     v.add_argument("--no-rrd", action="store_true", help="write no recording")
@@ -138,6 +143,8 @@ def run_command(scenario, argv: Sequence[str], prog: str) -> int:
         if args.list_config:
             _print_config(cfg)
             return 0
+        if args.rrd is not None and args.rrd.suffix != ".rrd":
+            raise ConfigError("--rrd", str(args.rrd), "a file name ending in .rrd")
         if args.resume is not None and args.out is not None and args.out != args.resume:
             raise ConfigError("--out", str(args.out), "absent or the --resume folder")
         opts = RunOptions(
@@ -148,6 +155,7 @@ def run_command(scenario, argv: Sequence[str], prog: str) -> int:
             no_rrd=args.no_rrd,
             viewer=args.viewer,
             serve=args.serve,
+            viewer_optional=args.viewer_optional,
             quiet=args.quiet,
             argv=[prog, *argv],
         )

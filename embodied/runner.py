@@ -57,6 +57,8 @@ class RunOptions:
         rrd: recording path (default ``<out>/recording.rrd``); ``no_rrd`` writes none.
         viewer: spawn the native rerun viewer and stream to it.
         serve: serve the web viewer on 127.0.0.1 and stream to it.
+        viewer_optional: if the viewer or web server cannot start, warn and run anyway
+            (recording to the run folder) instead of stopping with exit 2.
         quiet: print nothing but errors.
         argv: the command line, for ``config.json``.
         max_steps: stop after this many steps of this session (tests, sweeps).
@@ -70,6 +72,7 @@ class RunOptions:
     no_rrd: bool = False
     viewer: bool = False
     serve: bool = False
+    viewer_optional: bool = False
     quiet: bool = False
     argv: list[str] = field(default_factory=list)
     max_steps: int | None = None
@@ -173,15 +176,20 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
         rrd = None if opts.no_rrd else (opts.rrd or folder / "recording.rrd")
         if rrd is not None and payload is not None:
             rrd = _next_part(Path(rrd))
-        logger = RerunLogger(
-            world,
-            scenario=scenario.name,
-            path=rrd,
-            spawn=opts.viewer,
-            serve=opts.serve,
-            recording_id=_recording_id(folder, payload),
-            quiet=opts.quiet,
-        )
+        try:  # starts the viewer or web server first: it may be missing (exit 2)
+            logger = RerunLogger(
+                world,
+                scenario=scenario.name,
+                path=rrd,
+                spawn=opts.viewer,
+                serve=opts.serve,
+                recording_id=_recording_id(folder, payload),
+                quiet=opts.quiet,
+                viewer_optional=opts.viewer_optional,
+            )
+        except ConfigError:
+            folder.discard_if_unused()
+            raise
         observers.append(logger)
     for obs in observers:
         world.attach(obs)
@@ -211,9 +219,10 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
         code = 128 + stop.signum
     if status != "failed":
         try:
-            for obs in observers:
-                obs.on_end(world)
-            _checkpoint(world, recorder, scenario, folder, sync)
+            with _signals(stop):  # a signal during the final flush must not lose the files
+                for obs in observers:
+                    obs.on_end(world)
+                _checkpoint(world, recorder, scenario, folder, sync)
         except Exception as exc:
             status, error, code = "failed", f"{type(exc).__name__}: {exc}", 1
             traceback.print_exc()
@@ -235,8 +244,8 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
     for obs in observers:
         world.detach(obs)
     _report(opts, scenario, world, folder, summary, logger, status)
-    if logger is not None and opts.serve:
-        logger.serve_until_interrupted()
+    if logger is not None:  # keeps a viewer up until the user closes it, then stops it
+        logger.serve_until_interrupted(wait=stop.signum is None)
     return RunResult(code, folder.path, summary)
 
 
@@ -354,7 +363,10 @@ def _report(
     lines.append(f"  run folder: {folder.path}")
     if logger is not None and logger.path is not None:
         lines.append(f"  recording:  {logger.path}")
-        lines.append(f"  open it:    embodied view {folder.path}")
+        default = logger.path.parent == folder.path and logger.path.name.startswith("recording.")
+        lines.append(f"  open it:    embodied view {folder.path if default else logger.path}")
+    if logger is not None and logger.viewer_lost:
+        lines.append(f"  viewer:     {logger.viewer_lost}")
     if status == "interrupted":
         lines.append(f"  resume:     embodied run {scenario.name} --resume {folder.path}")
     if status == "failed":

@@ -236,6 +236,8 @@ class RerunLogger:
         self.path = Path(path) if path is not None else None
         self.quiet = quiet
         self.url: str | None = None
+        self.live: rr.RecordingStream | None = None
+        self.viewer_lost: str | None = None
         self._procs: list[RerunProcess] = []
         live_urls: list[str] = []
         try:
@@ -257,7 +259,6 @@ class RerunLogger:
             raise ValueError("RerunLogger needs a path, spawn or serve")
         app = f"embodied-{scenario}"
         self.rec = rr.RecordingStream(app, recording_id=recording_id)
-        self.live: rr.RecordingStream | None = None
         if self.path is not None:
             self.rec.set_sinks(rr.FileSink(str(self.path)))
             if live_urls:
@@ -295,7 +296,6 @@ class RerunLogger:
         self._closed = False
         self.frames = 0
         self.step = 0
-        self.viewer_lost: str | None = None
 
     # ------------------------------------------------------------------ observer
 
