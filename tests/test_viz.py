@@ -19,6 +19,7 @@ rr = pytest.importorskip("rerun")
 
 from viz.cli import snapshot, view_main  # noqa: E402
 from viz.logger import RerunLogger, colormap, lineage_colors, serve_web  # noqa: E402
+from viz.procs import ViewerUnavailable  # noqa: E402
 
 
 class PositionTap:
@@ -76,7 +77,7 @@ def test_recording_holds_the_entities_and_the_world_positions(tmp_path):
         assert entity in rows, entity
     # frames at steps 0, 5, ..., 100 plus the static row of constant components
     assert rows["/arena/robots"] == 21 + 1
-    assert rows["/metrics/performance/mean"] == 5
+    assert rows["/metrics/performance/mean"] == 5 + 1  # and its static name and colour
     seen = 0
     for ch in chunks:
         if str(ch.entity_path) != "/arena/robots":
@@ -122,8 +123,8 @@ def test_snapshot_renders_a_png_of_the_requested_size(tmp_path):
     )
     try:
         out = snapshot(tmp_path / "run", tmp_path / "shot.png", step=150, size=(640, 400))
-    except RuntimeError as exc:
-        pytest.skip(f"no headless renderer here ({exc}); install mesa-vulkan-drivers")
+    except ViewerUnavailable as exc:
+        pytest.skip(f"no headless renderer here ({exc.reason()})")
     assert _png_size(out) == (640, 400)
     assert out.stat().st_size > 5000
     arena = snapshot(tmp_path / "run", tmp_path / "arena.png", size=(640, 400), view="arena")
@@ -134,6 +135,27 @@ def test_snapshot_renders_a_png_of_the_requested_size(tmp_path):
         == 0
     )
     assert _png_size(tmp_path / "cli.png") == (320, 200)
+
+
+def test_snapshot_refuses_a_step_outside_the_recording(tmp_path, capsys):
+    sc = get_scenario("phototaxis")
+    from embodied.runner import RunOptions, run_scenario
+
+    run_scenario(
+        sc,
+        sc.config({"run.steps": 100, "robots.count": 4}),
+        RunOptions(out=tmp_path / "run", quiet=True),
+    )
+    png = tmp_path / "x.png"
+    assert view_main([str(tmp_path / "run"), "--png", str(png), "--step", "-1"]) == 2
+    assert "--step" in capsys.readouterr().err
+    code = view_main([str(tmp_path / "run"), "--png", str(png), "--step", "999999"])
+    err = capsys.readouterr().err
+    if code == 2 and "--png:" in err:
+        pytest.skip(f"no headless renderer here ({err.strip()})")
+    assert code == 2
+    assert "--step = 999999: a logged step, from 0 to 100" in err
+    assert not png.exists()
 
 
 def _listening(port: int) -> set[str]:
@@ -163,7 +185,8 @@ def test_serve_binds_only_to_loopback():
             return s.getsockname()[1]
 
     grpc, web = free(), free()
-    proc = serve_web(grpc, web, quiet=True)
+    proc, url = serve_web(grpc, web, quiet=True)
+    assert f":{web}/" in url
     try:
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline and not (_listening(grpc) and _listening(web)):
@@ -172,8 +195,8 @@ def test_serve_binds_only_to_loopback():
         assert addrs, "the web viewer server did not listen"
         assert addrs <= {"0100007F"}, addrs  # 127.0.0.1 only, nothing on 0.0.0.0 or ::
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        proc.stop()
+    assert not _listening(grpc) and not _listening(web)
 
 
 def test_the_core_never_imports_rerun():
@@ -189,4 +212,33 @@ def test_the_core_never_imports_rerun():
 
 def test_view_without_recording_is_a_clear_error(tmp_path, capsys):
     assert view_main([str(tmp_path)]) == 2
-    assert "no recording.rrd" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no recording.rrd" in err and "--folder" not in err and "RUN" in err
+
+
+def test_an_rrd_file_and_its_parts_are_one_run(tmp_path):
+    from viz.cli import recordings_of
+
+    for name in ("x.rrd", "x.part2.rrd", "x.part10.rrd", "other.rrd"):
+        (tmp_path / name).write_bytes(b"")
+    assert [p.name for p in recordings_of(tmp_path / "x.rrd")] == [
+        "x.rrd",
+        "x.part2.rrd",
+        "x.part10.rrd",
+    ]
+
+
+def test_summary_opens_the_recording_given_with_rrd(tmp_path, capsys):
+    from embodied.runner import RunOptions, run_scenario
+
+    sc = get_scenario("phototaxis")
+    rrd = tmp_path / "elsewhere" / "mine.rrd"
+    rrd.parent.mkdir()
+    run_scenario(
+        sc, sc.config({"run.steps": 20, "robots.count": 4}), RunOptions(out=tmp_path / "r", rrd=rrd)
+    )
+    out = capsys.readouterr().out
+    assert f"open it:    embodied view {rrd}" in out
+    from viz.cli import recordings_of
+
+    assert recordings_of(rrd) == [rrd]

@@ -123,7 +123,9 @@ def _hsv(h: np.ndarray, s: float, v: float) -> np.ndarray:
     return np.column_stack([rgb * 255, np.full(len(h), 255)]).astype(np.uint8)
 
 
-def _series_view(origin: str, name: str, contents: Any = None, y: Any = None) -> Any:
+def _series_view(
+    origin: str, name: str, contents: Any = None, y: Any = None, legend: str = "LeftTop"
+) -> Any:
     """A time series over the whole run (rerun's default follows ~1,000 steps around the
     time cursor), optionally on a fixed y range."""
     whole = rr.TimeRange(
@@ -140,7 +142,7 @@ def _series_view(origin: str, name: str, contents: Any = None, y: Any = None) ->
                 "step", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
             )
         ],
-        plot_legend=rrb.PlotLegend(corner="LeftTop"),
+        plot_legend=rrb.PlotLegend(corner=legend),
     )
 
 
@@ -172,12 +174,14 @@ def blueprint(
                         "metrics/active",
                         "active robots",
                         y=(0.0, float(robots) * 1.05) if robots else None,
+                        legend="LeftBottom",  # the line sits near the top
                     ),
                     _series_view(
                         "metrics",
                         "battery and diversity",
                         contents=["metrics/battery", "metrics/diversity"],
                         y=(0.0, 1.05),
+                        legend="LeftBottom",
                     ),
                 ),
             ),
@@ -459,6 +463,9 @@ class RerunLogger:
                 "charging station": [80, 160, 255, 120],
                 "patch": [g, g, g, 255],
             }[kind]
+            if kind != "patch":  # a patch is its floor colour; a label would say nothing
+                cx, cy = _zone_label_at(z.shape)
+                _label(rec, f"arena/zones/{k}/label", cx, cy, kind, LABEL_COLORS[kind])
             shape = z.shape
             path = f"arena/zones/{k}"
             if isinstance(shape, Circle):
@@ -468,7 +475,6 @@ class RerunLogger:
                         _flip(np.array([[shape.cx, shape.cy]])),
                         radii=[shape.r],
                         colors=[color],
-                        labels=[kind],
                         draw_order=-10,
                     ),
                     static=True,
@@ -482,7 +488,6 @@ class RerunLogger:
                             mins=[[shape.x0, -shape.y1]],
                             sizes=[[shape.x1 - shape.x0, shape.y1 - shape.y0]],
                             colors=[color],
-                            labels=[kind],
                             draw_order=-10,
                         ),
                         static=True,
@@ -490,20 +495,18 @@ class RerunLogger:
                 else:
                     rec.log(
                         path,
-                        rr.LineStrips2D(
-                            [_flip(np.vstack([poly, poly[:1]]))], colors=[color], labels=[kind]
-                        ),
+                        rr.LineStrips2D([_flip(np.vstack([poly, poly[:1]]))], colors=[color]),
                         static=True,
                     )
         if a.lights:
             pts = np.array([li.position for li in a.lights])
             rec.log(
                 "arena/lights",
-                rr.Points2D(
-                    _flip(pts), radii=[0.02], colors=[[255, 200, 0]], labels=["light"] * len(pts)
-                ),
+                rr.Points2D(_flip(pts), radii=[0.02], colors=[[255, 200, 0]]),
                 static=True,
             )
+            for k, (x, y) in enumerate(pts):
+                _label(rec, f"arena/lights/label{k}", x, y, "light", LABEL_COLORS["light"])
 
     def _colors(self, world: World) -> np.ndarray:
         mode = self.cfg.viz.color_by
@@ -717,6 +720,36 @@ class RerunLogger:
         self._series_steps = []
 
 
+# label text takes its entity's colour: these mid-tone ones (relative luminance about
+# 0.2) read on the dark theme's near-black and on the light theme's near-white (contrast
+# about 4:1 or better on both), where the pale zone colours vanished on white
+LABEL_COLORS = {
+    "light": (175, 110, 0),
+    "powered floor": (150, 120, 0),
+    "charging station": (30, 110, 220),
+}
+
+
+def _label(rec: Any, path: str, x: float, y: float, text: str, color: tuple[int, ...]) -> None:
+    rec.log(
+        path,
+        rr.Points2D([[x, -y]], radii=[0.0], colors=[color], labels=[text], draw_order=20),
+        static=True,
+    )
+
+
+def _zone_label_at(shape: Any) -> tuple[float, float]:
+    """Where a zone's label goes: a circle's centre, a rectangle's bottom edge (a
+    powered floor often spans the arena, with a lamp at its centre), a polygon's
+    vertex mean."""
+    if isinstance(shape, Circle):
+        return shape.cx, shape.cy
+    if isinstance(shape, Rect):
+        return (shape.x0 + shape.x1) / 2, shape.y0
+    p = np.asarray(shape.polygon())
+    return float(p[:, 0].mean()), float(p[:, 1].mean())
+
+
 class _Tee:
     """``log``/``send_columns``/``set_time`` on every stream of a logger (the file and
     the live sink); a lost live sink leaves the list, so calls stop reaching it."""
@@ -750,15 +783,25 @@ def _flip(xy: np.ndarray) -> np.ndarray:
 WEB = "the web viewer server"
 
 
-def spawn_viewer(timeout: float = 60.0) -> RerunProcess:
-    """Start the native viewer on 127.0.0.1 (a free port) and wait until it draws.
+def spawn_viewer(timeout: float = 60.0, headless: bool = False) -> RerunProcess:
+    """Start the native viewer on 127.0.0.1 (a free port) and wait until it draws
+    (``headless``: with no window, as the tests run it).
 
     Raises:
         ViewerUnavailable: no display, no Vulkan/OpenGL driver, or it did not start.
     """
     port = free_port()
+    extra = ["--headless", "--renderer", "vulkan"] if headless else []
     return start(
-        ["--bind", HOST, "--port", str(port), "--expect-data-soon", "--hide-welcome-screen"],
+        [
+            *extra,
+            "--bind",
+            HOST,
+            "--port",
+            str(port),
+            "--expect-data-soon",
+            "--hide-welcome-screen",
+        ],
         "the viewer",
         port,
         ready=viewer_ready(f"rerun+http://{HOST}:{port}/proxy"),
