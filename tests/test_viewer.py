@@ -273,9 +273,7 @@ def test_no_rerun_process_or_public_port_outlives_its_command(tmp_path):
         assert (tmp_path / "a" / "summary.json").exists()
         assert not _alive(_tagged(tag))
         # a long --serve run stopped by SIGTERM mid-run: status 143, files written
-        p = _run_cli(
-            [*scenario, "--steps", "200000", "--out", str(tmp_path / "b"), "--serve"], env
-        )
+        p = _run_cli([*scenario, "--steps", "200000", "--out", str(tmp_path / "b"), "--serve"], env)
         _wait_for(p, "web viewer: http://")
         time.sleep(3)
         p.send_signal(signal.SIGTERM)
@@ -352,9 +350,9 @@ def _arena_pixels(png: bytes) -> int:
     img = matplotlib.image.imread(io.BytesIO(png), format="png")[..., :3]
     h, w = img.shape[:2]
     arena = (img[int(0.1 * h) : int(0.9 * h), : int(0.55 * w)] * 255).reshape(-1, 3)
-    ramp = viz.logger._RAMP[40:, :3].astype(float)  # leave out the near-black end
+    ramp = viz.logger._RAMP[:, :3].astype(float)  # purple to yellow: no theme's grey
     near = np.zeros(len(arena), dtype=bool)
-    for c in ramp[::8]:
+    for c in ramp[::4]:
         near |= np.abs(arena - c).max(axis=1) < 12
     return int(near.sum())
 

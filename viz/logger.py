@@ -18,7 +18,6 @@ frame), ``arena/stations``
 
 from __future__ import annotations
 
-import contextlib
 import math
 import socket
 import sys
@@ -399,18 +398,21 @@ class RerunLogger:
                 msg = f"the web viewer stays up at {self.url}; press Ctrl-C to stop it"
             else:
                 msg = "the viewer stays open: close its window (or press Ctrl-C) to end"
-            if not self.quiet:
-                print(msg, flush=True)
             with stop_signals() as stopped:
+                if not self.quiet:
+                    print(msg, flush=True)
                 for p in alive:
                     p.wait(stopped)
         self.stop_server()
 
     def stop_server(self) -> None:
         """Stop every rerun process this logger started (with their process groups)."""
-        if self.live is not None:
-            with contextlib.suppress(Exception):
-                self.live.flush(timeout_sec=0.0)
+        live, self.live = self.live, None
+        if live is not None and any(p.alive() for p in self._procs):
+            # close the stream first, so rerun does not log a severed connection
+            t = threading.Thread(target=live.disconnect, daemon=True)
+            t.start()
+            t.join(timeout=5.0)
         for p in self._procs:
             p.stop()
         self._procs = []
