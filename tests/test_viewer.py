@@ -394,3 +394,23 @@ def test_the_web_viewer_shows_the_arena_in_a_real_browser(tmp_path):
     assert code in (0, 130)
     if LINUX:
         assert not _alive(_tagged(tag))
+
+
+def test_no_display_stops_before_work_or_warns_if_the_viewer_is_optional(
+    tmp_path, monkeypatch, capsys
+):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    sc = get_scenario("phototaxis")
+    cfg = sc.config({"run.steps": 50, "robots.count": 4})
+    with pytest.raises(ViewerUnavailable) as info:
+        run_scenario(sc, cfg, RunOptions(out=tmp_path / "a", viewer=True, quiet=True))
+    if sys.platform.startswith("linux"):
+        assert "needs a display" in str(info.value)
+    assert not (tmp_path / "a").exists()  # nothing written, no folder left
+    result = run_scenario(
+        sc, cfg, RunOptions(out=tmp_path / "b", viewer=True, viewer_optional=True, quiet=True)
+    )
+    assert result.exit_code == 0
+    assert "the run goes on, recording to" in capsys.readouterr().err
+    assert (tmp_path / "b" / "recording.rrd").exists()
