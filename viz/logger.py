@@ -359,11 +359,12 @@ class RerunLogger:
                 live.flush(timeout_sec=min(1.0, max(0.0, deadline - time.monotonic())))
                 return
             except Exception as exc:  # rerun raises RuntimeError for a timeout or a lost sink
-                if "unable to connect" in str(exc) or time.monotonic() >= deadline:
+                late = time.monotonic() >= deadline
+                if late or "timed out" not in str(exc):
                     self._lose_viewer(
                         f"did not take the last data within {self.LIVE_FLUSH_S:.0f} s"
-                        if time.monotonic() >= deadline
-                        else "cannot be reached"
+                        if late
+                        else f"cannot be reached ({exc})"
                     )
                     return
 
