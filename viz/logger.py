@@ -392,9 +392,10 @@ class RerunLogger:
     def serve_until_interrupted(self, wait: bool = True) -> None:
         """After the run: keep the viewer window or the web viewer up until the user
         closes the window or presses Ctrl-C (or the process gets SIGTERM), then stop every
-        rerun process this logger started. ``wait=False`` stops them at once."""
+        rerun process this logger started. ``wait=False`` stops them at once, as does a
+        viewer already lost (hung, or cut off by a failed flush)."""
         alive = [p for p in self._procs if p.alive()]
-        if wait and alive:
+        if wait and alive and self.viewer_lost is None:
             if any(p.what == WEB for p in alive):
                 msg = f"the web viewer stays up at {self.url}; press Ctrl-C to stop it"
             else:
