@@ -1,11 +1,13 @@
 """``embodied view`` / ``python -m viz``: open a run folder's recording, or render a PNG.
 
-``embodied view DIR`` opens every recording of the run (``recording.rrd`` and the
-``recording.partN.rrd`` of resumed sessions) in the native viewer; ``--serve`` serves the
-web viewer on 127.0.0.1 instead; ``--png OUT`` renders a snapshot headlessly (needs a
-Vulkan driver: a GPU's, or Mesa's software ``lavapipe`` from Debian's
-``mesa-vulkan-drivers``), at ``--step`` (default: the last logged step), of the whole
-viewer or only the arena view.
+``embodied view RUN`` opens every recording of the run (``recording.rrd`` and the
+``recording.partN.rrd`` of resumed sessions; or an ``.rrd`` file and its parts) in the
+native viewer; ``--serve`` serves the web viewer on 127.0.0.1 instead; ``--png OUT``
+renders a snapshot headlessly (needs a Vulkan driver: a GPU's, or Mesa's software
+``lavapipe`` from Debian's ``mesa-vulkan-drivers``), at ``--step`` (default: the last
+logged step), of the whole viewer or of one view. Each command waits for its viewer or
+server (until the window is closed, or Ctrl-C / SIGTERM) and stops it, with its process
+group, on the way out; a missing display or Vulkan driver is one ``error:`` line, exit 2.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ def recordings_of(path: Path) -> list[Path]:
     ``recording.partN.rrd`` of resumed sessions), or of one ``.rrd`` file (with its own
     ``.partN.rrd`` siblings, as a run with ``--rrd FILE`` writes them)."""
     if path.is_file():
+        if path.suffix != ".rrd":
+            return []
         first, folder, stem = path, path.parent, path.stem
     else:
         first, folder, stem = path / "recording.rrd", path, "recording"
@@ -194,7 +198,7 @@ def _view(a: argparse.Namespace) -> int:
             "the viewer",
             port,
             ready=viewer_ready(f"rerun+http://{HOST}:{port}/proxy"),
-            option="RUN",
+            option="view",
         )
         what = "the viewer"
     try:
