@@ -4,18 +4,22 @@ Layout: a magic line, one line of JSON header (format version, package version, 
 payload length and SHA-256), then the payload: a pickle of the world's
 :meth:`~embodied.world.World.state_dict` at the run's last sync point (see
 :mod:`embodied.runner`), the step count and state hash the replay from it must reach,
-the genomes at the checkpoint's step, the recorder's offsets and the run's identity.
-Writing goes to a temporary file that is fsynced, then the current checkpoint becomes
-``checkpoint.pkl.prev`` and the new one takes its name, so a complete checkpoint exists
-at every instant. Loading checks the magic, format, version, length and hash before it
-unpickles anything and raises :class:`CheckpointError` (naming the file and what is
-wrong) otherwise; nothing is touched on failure.
+the genomes at the checkpoint's step, the recorder's offsets and the run's identity
+(scenario, seed, run id and the resolved configuration: :mod:`embodied.resume` refuses
+a checkpoint of another run). Writing goes to a temporary file that is fsynced, then the
+current checkpoint becomes ``checkpoint.pkl.prev`` and the new one takes its name, so a
+complete checkpoint exists at every instant; a failed write (disk full) removes its
+temporary file and leaves the last checkpoint as it was. Loading checks the magic,
+format, version, length and hash before it unpickles anything and raises
+:class:`CheckpointError` (naming the file and what is wrong) otherwise; nothing is
+touched on failure.
 
 Checkpoints are pickles: load only checkpoints your own runs wrote.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -31,9 +35,10 @@ MAGIC = b"EMBODIED-CHECKPOINT\n"
 # 2: genome snapshots in genomes.npz only; 3: unused noise rows in the state; 4: unused
 # station draws too (a format 3 checkpoint has none left, so it still resumes exactly);
 # 5: the state of the last sync point, the steps since and the state hash (the runner
-# replays them); 3 and 4 hold the state at their step and still resume from it
-FORMAT = 5
-READABLE = (3, 4, 5)
+# replays them); 3 and 4 hold the state at their step and still resume from it;
+# 6: the run's identity, the first and last metrics rows only (not every row)
+FORMAT = 6
+READABLE = (3, 4, 5, 6)
 
 
 class CheckpointError(ConfigError):
@@ -63,12 +68,17 @@ def save_checkpoint(folder: Path, payload: dict[str, Any], step: int) -> bytes:
     }
     path = folder / "checkpoint.pkl"
     tmp = folder / "checkpoint.pkl.tmp"
-    with open(tmp, "wb") as f:
-        f.write(MAGIC)
-        f.write(json.dumps(header).encode() + b"\n")
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
+    try:
+        with open(tmp, "wb") as f:
+            f.write(MAGIC)
+            f.write(json.dumps(header).encode() + b"\n")
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
     if path.exists():
         os.replace(path, folder / "checkpoint.pkl.prev")
     os.replace(tmp, path)

@@ -16,8 +16,14 @@ probe file. The :class:`Recorder` is an observer that streams what the world doe
 
 Rows reach the files at the end of each recording interval and are flushed, so a crash
 leaves every file readable up to its last complete row. :meth:`Recorder.offsets` and
-:meth:`Recorder.restore` support checkpoints: files are truncated back to the sizes they
-had at the checkpoint before a resumed run appends to them.
+:meth:`Recorder.restore` support checkpoints: :meth:`Recorder.sync` fsyncs every file
+before the checkpoint that records its size is written, and a resumed run first checks
+(:meth:`Recorder.verify`) that every file still holds at least those bytes, then cuts
+it back to them, so it never pads a file or glues a row to a torn one. The recorder
+keeps no history in memory: the summary needs the first and last rows only, so a
+checkpoint's size does not grow with the run's length.
+
+The folder is locked (:class:`~embodied.lock.FolderLock`) for the life of the run.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ import platform
 import shutil
 import subprocess
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +45,7 @@ import numpy as np
 
 from embodied.config import Config, ConfigError
 from embodied.exchange import ReceptionLog
+from embodied.lock import LOCK_NAME, FolderLock
 from embodied.metrics import COLUMNS, population_metrics
 from embodied.snapshots import SnapshotFile, convert_npz, snapshot_dtype
 from embodied.textrows import FLOAT, INT, format_rows, row_template
@@ -70,14 +78,20 @@ RUN_FILES = (
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON through a temporary file, fsync and rename: never a half-written file."""
+    """Write JSON through a temporary file, fsync and rename: never a half-written file,
+    and no temporary file left behind when writing fails (disk full, say)."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(data, f, indent=2, default=_jsonable)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    text = json.dumps(data, indent=2, default=_jsonable) + "\n"
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
 
 
 def write_table(path: Path, rows: list[dict[str, Any]]) -> list[str]:
@@ -135,50 +149,83 @@ def git_commit() -> str | None:
 
 
 class RunFolder:
-    """A run's output folder, checked and probed before the run starts.
+    """A run's output folder, locked, checked and probed before the run starts.
+
+    The folder's lock (``.embodied.lock``) is taken before anything in it is read or
+    written and held until :meth:`close`: a second process on the same folder is
+    refused.
 
     Args:
         path: the folder.
         force: replace the run files of a non-empty folder (other files are left alone).
-        resume: the folder holds a run to continue; it must contain ``config.json``.
+        resume: the folder holds a run to continue; it must contain ``config.json``, and
+            every run file in it must be writable.
 
     Raises:
-        ConfigError: on ``--out`` when the folder is not empty (and neither flag is
-            given), cannot be created or cannot be written to.
+        ConfigError: on ``--out`` (``--resume``) when another process uses the folder,
+            when it is not empty (and neither flag is given), cannot be created or
+            cannot be written to.
     """
 
     def __init__(self, path: str | Path, *, force: bool = False, resume: bool = False) -> None:
         self.path = Path(path)
         self.created = False
         p = self.path
+        option = "--resume" if resume else "--out"
         if p.exists() and not p.is_dir():
-            raise ConfigError("--out", str(p), "a folder (a file of that name exists)")
-        if resume:
-            if not (p / "config.json").is_file():
-                raise ConfigError("--resume", str(p), "a run folder with a config.json")
-        elif p.exists() and any(p.iterdir()) and not force:
+            raise ConfigError(option, str(p), "a folder (a file of that name exists)")
+        if resume and not (p / "config.json").is_file():
+            raise ConfigError("--resume", str(p), "a run folder with a config.json")
+        if not p.exists():
+            try:
+                p.mkdir(parents=True)
+            except FileExistsError:
+                pass  # another process made it first: the lock decides who goes on
+            except OSError as exc:
+                raise ConfigError(
+                    "--out", str(p), f"a folder that can be created ({exc.strerror})"
+                ) from None
+            else:
+                self.created = True
+        self.lock = FolderLock(p, option)
+        try:
+            self._check(force, resume)
+        except BaseException:
+            self.discard_if_unused()
+            self.close()
+            raise
+
+    def _check(self, force: bool, resume: bool) -> None:
+        p = self.path
+        if not resume and not force and any(f.name != LOCK_NAME for f in p.iterdir()):
             raise ConfigError(
                 "--out",
                 str(p),
                 "an empty or new folder (this one holds files; use --force to replace "
                 "its run files or --resume to continue its run)",
             )
-        if not p.exists():
-            try:
-                p.mkdir(parents=True)
-            except OSError as exc:
-                raise ConfigError(
-                    "--out", str(p), f"a folder that can be created ({exc.strerror})"
-                ) from None
-            self.created = True
         self._probe()
-        if force and not resume:
-            for name in RUN_FILES:
-                f = p / name
+        if resume:
+            self._check_writable()
+        elif force:
+            for f in [*(p / name for name in RUN_FILES), *p.glob("recording.part*.rrd")]:
                 if f.is_dir():
                     shutil.rmtree(f)
                 elif f.exists():
                     f.unlink()
+
+    def _check_writable(self) -> None:
+        """Every run file a resume appends to or replaces opens for writing."""
+        for name in (*RUN_FILES, *(f.name for f in self.path.glob("recording.part*.rrd"))):
+            f = self.path / name
+            if not f.is_file():
+                continue
+            try:
+                open(f, "r+b").close()  # opened to prove it can be
+            except OSError as exc:
+                raise ConfigError(
+                    "--resume", str(f), f"a writable run file ({exc.strerror})"
+                ) from None
 
     def _probe(self) -> None:
         probe = self.path / ".write-probe"
@@ -197,8 +244,16 @@ class RunFolder:
 
     def discard_if_unused(self) -> None:
         """Remove the folder if this run created it and nothing was written."""
-        if self.created and self.path.exists() and not any(self.path.iterdir()):
-            self.path.rmdir()
+        if not (self.created and self.lock.held and self.path.exists()):
+            return
+        if all(f.name == LOCK_NAME for f in self.path.iterdir()):
+            with contextlib.suppress(OSError):
+                (self.path / LOCK_NAME).unlink()
+                self.path.rmdir()
+
+    def close(self) -> None:
+        """Release the folder's lock (the run is over)."""
+        self.lock.release()
 
     def __truediv__(self, name: str) -> Path:
         return self.path / name
@@ -232,14 +287,18 @@ class Recorder:
         self._sent = self._heard = self._accepted = 0
         self._rec_ints: list[np.ndarray] = []
         self._rec_floats: list[np.ndarray] = []
-        self._snap_steps: list[int] = []
+        self._snap_count = 0
+        self._snap_last: int | None = None
         self._snaps: SnapshotFile | None = None
-        self.rows: list[dict[str, float]] = []
+        self.first_row: dict[str, float] = {}
+        self.last_row: dict[str, float] = {}
+        self.run_id = uuid.uuid4().hex
         self._metrics: io.TextIOWrapper | None = None
         self._receptions: io.TextIOWrapper | None = None
         self._writer: csv.DictWriter | None = None
         self.columns: list[str] = []
         self.t_start = time.perf_counter()
+        self._start_step = 0
         self.resumed_from: int | None = None
 
     # ------------------------------------------------------------------ observer
@@ -295,9 +354,9 @@ class Recorder:
         self.flush()
         if world.step_index < self.cfg.run.steps:
             return
-        if world.step_index % self.every != 0:
+        if world.step_index % self.every != 0 and self.last_row.get("step") != world.step_index:
             self._row(world)
-        if not self._snap_steps or self._snap_steps[-1] != world.step_index:
+        if self._snap_last != world.step_index:
             self._snapshot(world)
 
     # ------------------------------------------------------------------ writing
@@ -310,6 +369,7 @@ class Recorder:
 
         return {
             **self.meta,
+            "run_id": self.run_id,
             "seed": self.cfg.run.seed,
             "package_version": __version__,
             "git_commit": git_commit(),
@@ -331,7 +391,9 @@ class Recorder:
         if self.evaluator is not None:
             row.update(self.evaluator.row(world))
         self._sent = self._heard = self._accepted = 0
-        self.rows.append(row)
+        if not self.first_row:
+            self.first_row = row
+        self.last_row = row
         if self._writer is not None:
             self._writer.writerow({k: _fmt(row.get(k, "")) for k in self.columns})
         self.flush()
@@ -361,17 +423,36 @@ class Recorder:
             if f is not None:
                 f.flush()
 
+    def sync(self) -> None:
+        """Flush and fsync every data file: a checkpoint that records their sizes is
+        written only after this, so after a power loss the files hold at least what
+        the checkpoint says."""
+        self.flush()
+        for f in (self._metrics, self._receptions):
+            if f is not None:
+                os.fsync(f.fileno())
+        if self._snaps is not None:
+            self._snaps.sync()
+
     def _snapshot(self, world: World) -> None:
         """Append this step's genomes and lineage to genomes.npy."""
-        self._snap_steps.append(world.step_index)
+        self._snap_count += 1
+        self._snap_last = world.step_index
         self._snaps.append(
             world.step_index, world.genome, world.gene_founder, world.gene_source, world.gene_time
         )
 
     def close(self) -> None:
+        """Close every file. Never raises: after a failed write (disk full) closing
+        retries the flush and fails again, which must not hide the first error."""
         for f in (self._metrics, self._receptions, self._snaps):
             if f is not None:
-                f.close()
+                try:
+                    f.close()
+                except OSError:
+                    with contextlib.suppress(OSError, ValueError):
+                        os.close(f.fileno())  # drop what is buffered: the file stays as it is
+        self._metrics = self._receptions = self._snaps = None
 
     def write_summary(
         self,
@@ -382,10 +463,22 @@ class Recorder:
         extra: dict[str, Any] | None = None,
     ) -> dict[str, Any]:
         """Write ``summary.json``; ``status`` is completed, interrupted or failed."""
+        summary = self.summary(world, status, wall, error, extra)
+        write_json_atomic(self.folder / "summary.json", summary)
+        return summary
+
+    def summary(
+        self,
+        world: World,
+        status: str,
+        wall: float,
+        error: str | None = None,
+        extra: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
+        """What :meth:`write_summary` writes."""
         steps_run = world.step_index - self._start_step
-        first = self.rows[0] if self.rows else {}
-        last = self.rows[-1] if self.rows else {}
-        summary = {
+        first, last = self.first_row, self.last_row
+        return {
             "status": status,
             "steps": world.step_index,
             "steps_this_session": steps_run,
@@ -400,8 +493,6 @@ class Recorder:
             "error": error,
             **(extra or {}),
         }
-        write_json_atomic(self.folder / "summary.json", summary)
-        return summary
 
     # ------------------------------------------------------------------ checkpoints
 
@@ -410,23 +501,77 @@ class Recorder:
         return {
             "metrics_bytes": self._metrics.tell() if self._metrics is not None else 0,
             "receptions_bytes": self._receptions.tell() if self._receptions is not None else 0,
-            "rows": list(self.rows),
+            "first_row": dict(self.first_row),
+            "last_row": dict(self.last_row),
             "columns": list(self.columns),
             "counters": (self._sent, self._heard, self._accepted),
             "evaluator": self.evaluator.state_dict() if self.evaluator is not None else {},
-            "snapshot_steps": list(self._snap_steps),
+            "snapshots": self._snap_count,
+            "snapshot_last": self._snap_last,
         }
 
+    def verify(self, offsets: dict[str, Any]) -> str | None:
+        """What is wrong with the files for resuming from ``offsets`` (None: nothing).
+
+        Reads only: every file must hold at least the bytes the checkpoint recorded,
+        end there with a complete row, and genomes.npy its snapshots."""
+        files = [("metrics.csv", offsets["metrics_bytes"])]
+        if self.mode != "off":
+            files.append(("receptions.csv", offsets["receptions_bytes"]))
+        for name, size in files:
+            path = self.folder / name
+            try:
+                with open(path, "rb") as f:
+                    have = os.fstat(f.fileno()).st_size
+                    if have < size:
+                        return f"{name} of at least {size} bytes (it has {have}: its tail was lost)"
+                    if size:
+                        f.seek(size - 1)
+                        if f.read(1) != b"\n":
+                            return f"{name} with a complete row at byte {size} (it has none)"
+                    if name == "metrics.csv":
+                        f.seek(0)
+                        if b"\0" in f.read(size):
+                            return f"{name} without NUL bytes (it has some: damaged)"
+            except OSError as exc:
+                return f"a readable {name} ({exc.strerror})"
+        count, last = _snapshot_mark(offsets)
+        npy = self.folder / "genomes.npy"
+        if npy.exists():
+            try:
+                snaps = SnapshotFile(npy)
+            except ConfigError as exc:
+                return str(exc)
+            try:
+                steps = snaps.steps()
+            finally:
+                snaps.close()
+            if len(steps) < count or (count and steps[count - 1] != last):
+                return (
+                    f"genomes.npy with {count} snapshots, the last at step {last} "
+                    f"(it has {len(steps)})"
+                )
+        elif not (self.folder / "genomes.npz").exists():
+            return "genomes.npy (missing)"
+        return None
+
     def restore(self, offsets: dict[str, Any]) -> None:
-        """Reopen the files of a resumed run, cut back to the checkpoint's offsets."""
+        """Reopen the files of a resumed run, cut back to the checkpoint's offsets
+        (call :meth:`verify` first: this cuts, it never pads)."""
         self.resumed_from = 1
         self.columns = list(offsets["columns"])
-        self.rows = list(offsets["rows"])
+        if "rows" in offsets:  # format 5 and older kept every row
+            rows = offsets["rows"]
+            self.first_row, self.last_row = (rows[0], rows[-1]) if rows else ({}, {})
+        else:
+            self.first_row, self.last_row = offsets["first_row"], offsets["last_row"]
         self._sent, self._heard, self._accepted = offsets["counters"]
         if self.evaluator is not None:
             self.evaluator.load_state_dict(offsets["evaluator"])
-        self._snap_steps = list(offsets["snapshot_steps"])
-        self._snaps = _reopen_snapshots(self.folder, self._snap_steps, self.cfg.robots.count)
+        self._snap_count, self._snap_last = _snapshot_mark(offsets)
+        self._snaps = _reopen_snapshots(
+            self.folder, self._snap_count, self._snap_last, self.cfg.robots.count
+        )
         mpath = self.folder / "metrics.csv"
         with open(mpath, "r+b") as f:
             f.truncate(offsets["metrics_bytes"])
@@ -439,10 +584,18 @@ class Recorder:
             self._receptions = open(rpath, "a", encoding="utf-8")
 
 
-def _reopen_snapshots(folder: RunFolder, steps: list[int], n: int) -> SnapshotFile:
-    """The run's genomes.npy (of ``n`` robots) cut back to the checkpoint's snapshots
-    ``steps``; the genomes.npz of a run recorded before genomes.npy existed is converted
-    first.
+def _snapshot_mark(offsets: dict[str, Any]) -> tuple[int, int | None]:
+    """(count, step of the last) of a checkpoint's snapshots (older ones list them all)."""
+    if "snapshot_steps" in offsets:
+        steps = offsets["snapshot_steps"]
+        return len(steps), (steps[-1] if steps else None)
+    return offsets["snapshots"], offsets["snapshot_last"]
+
+
+def _reopen_snapshots(folder: RunFolder, count: int, last: int | None, n: int) -> SnapshotFile:
+    """The run's genomes.npy (of ``n`` robots) cut back to the checkpoint's ``count``
+    snapshots, the last at step ``last``; the genomes.npz of a run recorded before
+    genomes.npy existed is converted first.
 
     Raises:
         ConfigError: the file is missing, is not this run's or holds too few snapshots.
@@ -458,7 +611,7 @@ def _reopen_snapshots(folder: RunFolder, steps: list[int], n: int) -> SnapshotFi
         robots = snaps.dtype["genomes"].shape[0]
         if robots != n:
             raise ConfigError("genomes.npy", f"{robots} robots", f"this run's {n} robots")
-        snaps.keep(steps)
+        snaps.keep(count, last)
     except BaseException:
         snaps.close()
         raise

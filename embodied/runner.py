@@ -25,6 +25,7 @@ every file readable up to its last row and writes the error and step to ``summar
 from __future__ import annotations
 
 import contextlib
+import json
 import pickle
 import signal
 import sys
@@ -35,8 +36,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from embodied import resume
 from embodied.check import state_hash
-from embodied.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from embodied.checkpoint import CheckpointError, save_checkpoint
 from embodied.config import Config, ConfigError
 from embodied.progress import Progress
 from embodied.record import Recorder, RunFolder
@@ -59,7 +61,8 @@ class RunOptions:
         serve: serve the web viewer on 127.0.0.1 and stream to it.
         quiet: print nothing but errors.
         argv: the command line, for ``config.json``.
-        max_steps: stop after this many steps of this session (tests, sweeps).
+        max_steps: stop after this many steps of this session (tests); a run stopped
+            so is ``interrupted`` (resumable) with exit status 0.
         observers: extra observers to attach (called like the recorder, after it).
     """
 
@@ -94,19 +97,29 @@ def default_out(scenario: str, seed: int, root: Path | None = None) -> Path:
 
 
 class _Stop:
+    """Signal handler that notes the first SIGINT or SIGTERM (later ones are ignored:
+    the run is already stopping, and the final flush must not be cut short)."""
+
     def __init__(self) -> None:
         self.signum: int | None = None
 
     def __call__(self, signum: int, frame: Any) -> None:
-        self.signum = signum
+        if self.signum is None:
+            self.signum = signum
 
 
 @contextlib.contextmanager
 def _signals(stop: _Stop) -> Iterator[None]:
+    """Route SIGINT and SIGTERM to ``stop``; ignore SIGXFSZ, so a file-size limit
+    (``ulimit -f``) fails a write with an error the run reports instead of killing it."""
     old = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig, handler in (
+        (signal.SIGINT, stop),
+        (signal.SIGTERM, stop),
+        (signal.SIGXFSZ, signal.SIG_IGN),
+    ):
         with contextlib.suppress(ValueError):  # not the main thread
-            old[sig] = signal.signal(sig, stop)
+            old[sig] = signal.signal(sig, handler)
     try:
         yield
     finally:
@@ -122,16 +135,31 @@ def _say(opts: RunOptions, msg: str) -> None:
 def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult:
     """Run (or resume) a scenario into a run folder; see the module docstring.
 
+    SIGINT and SIGTERM are caught from before the folder is locked until the last byte
+    of the final checkpoint and summary is written: a signal stops the run at the end
+    of the current step (or, during the final flush, is noted and the flush finishes).
+
     Raises:
         ConfigError: bad input, before anything is written (the CLI exits 2).
     """
     out = opts.out or default_out(scenario.name, cfg.run.seed)
-    payload = None
-    if opts.resume:
-        folder = RunFolder(out, resume=True)
-        header, payload = load_checkpoint(folder.path)
-    else:
-        folder = RunFolder(out, force=opts.force)
+    stop = _Stop()
+    with _signals(stop):
+        folder = RunFolder(out, resume=opts.resume, force=opts.force and not opts.resume)
+        try:
+            result, logger = _run_locked(scenario, cfg, opts, folder, stop)
+        finally:
+            folder.close()
+    if logger is not None and opts.serve:
+        logger.serve_until_interrupted()
+    return result
+
+
+def _run_locked(
+    scenario: Scenario, cfg: Config, opts: RunOptions, folder: RunFolder, stop: _Stop
+) -> tuple[RunResult, Any]:
+    """The run, in a folder this process has locked: (result, rerun logger or None)."""
+    doc = _read_config_doc(folder) if opts.resume else {}
     try:
         world = scenario.world(cfg)
     except ConfigError:
@@ -143,23 +171,31 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
         meta={"scenario": scenario.name, "command": opts.argv},
         evaluator=scenario.evaluator(cfg) if scenario.evaluator is not None else None,
     )
-    if payload is not None:
-        if payload["scenario"] != scenario.name:
+    payload = None
+    if opts.resume:
+        recorder.run_id = doc.get("run_id")
+        header, payload = resume.choose(
+            folder.path, resume.identity(scenario.name, cfg, recorder.run_id), recorder.verify
+        )
+        if header["step"] > cfg.run.steps:
             raise ConfigError(
-                "--resume",
-                str(out),
-                f"a run of {scenario.name} (this one is {payload['scenario']})",
+                "run.steps",
+                cfg.run.steps,
+                f"at least the {header['step']:,} steps the run has made",
             )
-        recorder.restore(payload["recorder"])
+        if header["step"] == cfg.run.steps and _status(folder) == "completed":
+            return _nothing_to_do(opts, scenario, folder), None
         replay = header["step"] - payload.get("sync_step", header["step"])
         if replay:
             _say(
                 opts,
                 f"replaying {replay} steps from the sync point at step {header['step'] - replay}",
             )
-        sync = _resume_world(world, header, payload, folder)
+        sync = _resume_world(world, header, payload, folder, doc)
+        recorder.restore(payload["recorder"])  # verified by resume.choose: cuts, never pads
     else:
         sync = _Sync(None, 0)
+    ident = resume.identity(scenario.name, cfg, recorder.run_id)
     steps = cfg.run.steps
     if opts.max_steps is not None:
         steps = min(steps, world.step_index + opts.max_steps)
@@ -167,10 +203,14 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
     if not opts.quiet:
         observers.append(Progress(steps, scenario.name))
     logger = None
-    if not opts.no_rrd or opts.viewer or opts.serve:
+    # a resumed run records only if its run did (or --rrd asks): config.json says
+    no_rrd = opts.no_rrd or (opts.resume and opts.rrd is None and not _recorded(doc, folder))
+    if opts.resume:
+        _repair_recordings(doc, folder)
+    if not no_rrd or opts.viewer or opts.serve:
         from viz.logger import RerunLogger  # the core never imports rerun
 
-        rrd = None if opts.no_rrd else (opts.rrd or folder / "recording.rrd")
+        rrd = None if no_rrd else (opts.rrd or folder / "recording.rrd")
         if rrd is not None and payload is not None:
             rrd = _next_part(Path(rrd))
         logger = RerunLogger(
@@ -183,61 +223,128 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
             quiet=opts.quiet,
         )
         observers.append(logger)
+    recorder.meta["recording"] = str(logger.path) if logger and logger.path else None
     for obs in observers:
         world.attach(obs)
-    stop = _Stop()
     status, error, code = "completed", None, 0
     t0 = time.perf_counter()
     every = cfg.record.checkpoint_every
-    for obs in observers:
-        obs.on_start(world)
     try:
-        with _signals(stop):
-            while world.step_index < steps and stop.signum is None:
-                world.step()
-                t = world.step_index
-                if t % cfg.run.resync_every == 0:
-                    sync = _resync(world)
-                if every and t % every == 0 and t < steps:
-                    _checkpoint(world, recorder, scenario, folder, sync)
-    except NumericalError as exc:
-        status, error, code = "failed", str(exc), 1
+        for obs in observers:
+            obs.on_start(world)
+        if payload is None:  # resumable from the first step on
+            _checkpoint(world, recorder, folder, sync, ident)
+        while world.step_index < steps and stop.signum is None:
+            world.step()
+            t = world.step_index
+            if t % cfg.run.resync_every == 0:
+                sync = _resync(world)
+            if every and t % every == 0 and t < steps:
+                _checkpoint(world, recorder, folder, sync, ident)
     except Exception as exc:  # a crash: keep files readable, record what happened
-        status, error, code = "failed", f"{type(exc).__name__}: {exc}", 1
-        traceback.print_exc()
+        status, error, code = "failed", _error_text(exc), 1
     wall = time.perf_counter() - t0
     if status == "completed" and stop.signum is not None:
         status = "interrupted"
         code = 128 + stop.signum
+    elif status == "completed" and world.step_index < cfg.run.steps:
+        status = "interrupted"  # stopped by max_steps: resumable, not finished
     if status != "failed":
         try:
             for obs in observers:
                 obs.on_end(world)
-            _checkpoint(world, recorder, scenario, folder, sync)
+            _checkpoint(world, recorder, folder, sync, ident)
         except Exception as exc:
-            status, error, code = "failed", f"{type(exc).__name__}: {exc}", 1
-            traceback.print_exc()
+            status, error, code = "failed", _error_text(exc), 1
     if status == "failed":
-        recorder.flush()
+        with contextlib.suppress(Exception):
+            recorder.flush()
         if logger is not None:
-            logger.close()
-    summary = recorder.write_summary(
-        world,
-        status,
-        wall,
-        error=error,
-        extra={
-            "scenario": scenario.name,
-            "recording": str(logger.path) if logger and logger.path else None,
-        },
-    )
+            with contextlib.suppress(Exception):
+                logger.close()
+    extra = {
+        "scenario": scenario.name,
+        "recording": str(logger.path) if logger and logger.path else None,
+    }
+    try:
+        summary = recorder.write_summary(world, status, wall, error=error, extra=extra)
+    except OSError as exc:
+        summary = recorder.summary(world, status, wall, error=error, extra=extra)
+        if status != "failed":
+            status, code = "failed", 1
+        error = summary["error"] = f"{error}; " if error else ""
+        summary["error"] += f"summary.json not written ({_error_text(exc)})"
+        summary["status"] = status
     recorder.close()
+    if status == "completed":
+        # the final checkpoint is written and verified: the one before it is not needed
+        with contextlib.suppress(OSError):
+            (folder / "checkpoint.pkl.prev").unlink(missing_ok=True)
     for obs in observers:
         world.detach(obs)
-    _report(opts, scenario, world, folder, summary, logger, status)
-    if logger is not None and opts.serve:
-        logger.serve_until_interrupted()
-    return RunResult(code, folder.path, summary)
+    with contextlib.suppress(OSError):  # a closed stdout must not turn into a traceback
+        _report(opts, scenario, world, folder, summary, logger, status)
+    return RunResult(code, folder.path, summary), logger
+
+
+def _error_text(exc: BaseException) -> str:
+    """One line for an error that stopped a run. An OSError (disk full, permission,
+    read-only file system) is the user's to fix and needs no traceback; anything else
+    is a bug, and its traceback goes to stderr too."""
+    if not isinstance(exc, OSError | NumericalError):
+        traceback.print_exc()
+    if isinstance(exc, NumericalError):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _read_config_doc(folder: RunFolder) -> dict[str, Any]:
+    try:
+        doc = json.loads((folder / "config.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        raise ConfigError(
+            "--resume", str(folder.path), "a run folder with a readable config.json"
+        ) from None
+    return doc if isinstance(doc, dict) else {}
+
+
+def _status(folder: RunFolder) -> str | None:
+    try:
+        return json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("status")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def _nothing_to_do(opts: RunOptions, scenario: Scenario, folder: RunFolder) -> RunResult:
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    _say(
+        opts,
+        f"{scenario.name}: nothing to do, the run in {folder.path} completed all its "
+        f"{summary.get('steps', 0):,} steps (extend it with --steps)",
+    )
+    return RunResult(0, folder.path, summary)
+
+
+def _recorded(doc: dict[str, Any], folder: RunFolder) -> bool:
+    """Whether the run being resumed wrote a recording."""
+    if "recording" in doc:
+        return doc["recording"] is not None
+    return (folder / "recording.rrd").exists()  # a run from before config.json said
+
+
+def _repair_recordings(doc: dict[str, Any], folder: RunFolder) -> None:
+    """Give the recordings of a run killed mid-write their footer back (said on stderr)."""
+    base = Path(doc["recording"]) if doc.get("recording") else folder / "recording.rrd"
+    parts = [base, *sorted(base.parent.glob(f"{base.stem}.part*{base.suffix}"))]
+    parts = [p for p in parts if p.is_file()]
+    if not parts:
+        return
+    from viz.repair import repair_recording  # the core never imports rerun
+
+    for path in parts:
+        problem = repair_recording(path)
+        if problem is not None:
+            print(f"warning: {path.name}: {problem}", file=sys.stderr, flush=True)
 
 
 @dataclass
@@ -257,11 +364,12 @@ def _resync(world: World) -> _Sync:
 
 
 def _checkpoint(
-    world: World, recorder: Recorder, scenario: Scenario, folder: RunFolder, sync: _Sync
+    world: World, recorder: Recorder, folder: RunFolder, sync: _Sync, ident: dict[str, Any]
 ) -> None:
-    recorder.flush()
+    recorder.sync()  # the data files reach the disk before the checkpoint that counts them
     payload = {
-        "scenario": scenario.name,
+        "scenario": ident["scenario"],
+        "identity": ident,
         "sync_state": sync.data,
         "sync_step": sync.step,
         "state_hash": state_hash(world),
@@ -273,7 +381,11 @@ def _checkpoint(
 
 
 def _resume_world(
-    world: World, header: dict[str, Any], payload: dict[str, Any], folder: RunFolder
+    world: World,
+    header: dict[str, Any],
+    payload: dict[str, Any],
+    folder: RunFolder,
+    doc: dict[str, Any],
 ) -> _Sync:
     """Bring a freshly built world to the checkpoint's step; returns the last sync point.
 
@@ -296,11 +408,16 @@ def _resume_world(
     while world.step_index < header["step"]:
         world.step()
     if state_hash(world) != payload["state_hash"]:
+        changed = resume.version_differences(doc)
         raise CheckpointError(
             folder / "checkpoint.pkl",
             f"a checkpoint whose {header['step'] - payload['sync_step']} steps since its sync "
-            f"point at step {payload['sync_step']} replay to the saved state (they did not: "
-            "written by other code, libraries or hardware?)",
+            f"point at step {payload['sync_step']} replay to the saved state (they did not; "
+            + (
+                f"the run was made with other versions: {changed})"
+                if changed
+                else "same versions as config.json records: report this as a bug)"
+            ),
         )
     return _Sync(data, payload["sync_step"])
 
@@ -330,7 +447,9 @@ def _report(
     if opts.quiet:
         if status == "failed":
             print(
-                f"error: run failed at step {world.step_index}: {summary['error']}", file=sys.stderr
+                f"error: run failed at step {world.step_index}: {summary['error']}",
+                file=sys.stderr,
+                flush=True,
             )
         return
     first, last = summary["first_interval"], summary["last_interval"]
@@ -357,7 +476,11 @@ def _report(
         lines.append(f"  open it:    embodied view {folder.path}")
     if status == "interrupted":
         lines.append(f"  resume:     embodied run {scenario.name} --resume {folder.path}")
-    if status == "failed":
-        lines.append(f"  error at step {world.step_index}: {summary['error']}")
-        lines.append("  (the last checkpoint, if any, is from before the error)")
     print("\n".join(lines), flush=True)
+    if status == "failed":
+        print(
+            f"error: run failed at step {world.step_index}: {summary['error']} "
+            f"(its last checkpoint is from before; --resume {folder.path} continues from it)",
+            file=sys.stderr,
+            flush=True,
+        )

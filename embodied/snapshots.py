@@ -154,24 +154,28 @@ class SnapshotFile:
         view = np.memmap(self.path, self.dtype, "r", self.size, (self.count,))
         return view["steps"].tolist()
 
-    def keep(self, steps: list[int]) -> None:
-        """Cut the file back to its first ``len(steps)`` snapshots, which must be ``steps``.
+    def keep(self, count: int, last: int | None) -> None:
+        """Cut the file back to its first ``count`` snapshots, the last at step ``last``.
 
         Raises:
             ConfigError: the file holds fewer snapshots or others (not this run's file).
         """
-        k = len(steps)
-        have = self.steps()[:k]
-        if have != list(steps):
+        have = self.steps()
+        if len(have) < count or (count and have[count - 1] != last):
             raise ConfigError(
                 "genomes.npy",
                 f"{self.count} snapshots, steps {have[:3]}...",
-                f"the checkpoint's {k} snapshots at steps {list(steps)[:3]}...",
+                f"the checkpoint's {count} snapshots, the last at step {last}",
             )
-        self.count = k
-        self._f.truncate(self.size + k * self.dtype.itemsize)
+        self.count = count
+        self._f.truncate(self.size + count * self.dtype.itemsize)
         self._write_header()
         self._f.flush()
+
+    def sync(self) -> None:
+        """Flush and fsync (the header included)."""
+        self._f.flush()
+        os.fsync(self._f.fileno())
 
     def close(self) -> None:
         if not self._f.closed:

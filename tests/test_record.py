@@ -78,17 +78,17 @@ def test_keep_cuts_back_to_a_prefix_and_refuses_a_short_or_foreign_file(tmp_path
     path = tmp_path / "run" / "genomes.npy"
     full = np.load(path)
     snaps = SnapshotFile(path)
-    snaps.keep([0, 1, 2])
+    snaps.keep(3, 2)
     snaps.close()
     g = np.load(path)
     assert g["steps"].tolist() == [0, 1, 2]
     np.testing.assert_array_equal(g["genomes"], full["genomes"][:3])
     np.testing.assert_array_equal(g["times"], full["times"][:3])
     assert path.stat().st_size == 256 + 3 * g.dtype.itemsize
-    for steps in ([0, 1, 2, 3], [0, 1, 5]):
+    for count, last in ((4, 3), (3, 5)):
         snaps = SnapshotFile(path)
         with pytest.raises(ConfigError, match="genomes.npy"):
-            snaps.keep(steps)
+            snaps.keep(count, last)
         snaps.close()
         assert np.load(path)["steps"].tolist() == [0, 1, 2], "a refused cut must leave the file"
     np.save(tmp_path / "plain.npy", np.zeros(3))

@@ -341,36 +341,29 @@ def test_damaged_or_incompatible_checkpoint_is_rejected_and_nothing_is_touched(
         "flip": "corrupted",
         "truncate": "truncated",
         "version": "99.0.0",
-        "format": "checkpoint format 3, 4 or 5 (found 2)",
+        "format": "checkpoint format 3, 4, 5 or 6 (found 2)",
         "magic": "bad magic",
     }[damage] in err
     assert _snapshot(out) == before
 
 
-def test_damaged_current_checkpoint_falls_back_to_previous(tmp_path):
+def test_damaged_current_checkpoint_falls_back_to_previous_and_says_so(tmp_path, capsys):
+    sc, cfg = _phototaxis_40(**{"record.checkpoint_every": 100})
+    whole = tmp_path / "whole"
+    run_scenario(sc, cfg, RunOptions(out=whole, no_rrd=True, quiet=True))
+    assert not (whole / "checkpoint.pkl.prev").exists()  # a completed run needs one only
     out = tmp_path / "run"
-    assert (
-        main(
-            [
-                "run",
-                "phototaxis",
-                "--steps",
-                "400",
-                "--robots",
-                "6",
-                "--no-rrd",
-                "--quiet",
-                "--out",
-                str(out),
-                "--set",
-                "record.checkpoint_every=100",
-            ]
-        )
-        == 0
-    )
+    run_scenario(sc, cfg, RunOptions(out=out, no_rrd=True, quiet=True, max_steps=350))
     (out / "checkpoint.pkl").write_bytes(b"garbage")
     header, _ = load_checkpoint(out)
     assert header["step"] == 300
+    capsys.readouterr()
+    res = run_scenario(sc, cfg, RunOptions(out=out, resume=True, no_rrd=True, quiet=True))
+    err = capsys.readouterr().err
+    assert res.exit_code == 0
+    assert "warning: checkpoint = " in err and "bad magic" in err
+    assert "resuming from checkpoint.pkl.prev (step 300) instead" in err
+    assert _files(out) == _files(whole)
 
 
 def test_resume_refuses_configuration_changes(tmp_path, capsys):
