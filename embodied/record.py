@@ -187,6 +187,8 @@ class RunFolder:
                 ) from None
             else:
                 self.created = True
+        if not resume and not force and p.exists() and not self._empty():
+            self._refuse_full()  # before the lock file is made: a refusal leaves no trace
         self.lock = FolderLock(p, option)
         try:
             self._check(force, resume)
@@ -197,13 +199,8 @@ class RunFolder:
 
     def _check(self, force: bool, resume: bool) -> None:
         p = self.path
-        if not resume and not force and any(f.name != LOCK_NAME for f in p.iterdir()):
-            raise ConfigError(
-                "--out",
-                str(p),
-                "an empty or new folder (this one holds files; use --force to replace "
-                "its run files or --resume to continue its run)",
-            )
+        if not resume and not force and not self._empty():
+            self._refuse_full()
         self._probe()
         if resume:
             self._check_writable()
@@ -213,6 +210,17 @@ class RunFolder:
                     shutil.rmtree(f)
                 elif f.exists():
                     f.unlink()
+
+    def _empty(self) -> bool:
+        return all(f.name == LOCK_NAME for f in self.path.iterdir())
+
+    def _refuse_full(self) -> None:
+        raise ConfigError(
+            "--out",
+            str(self.path),
+            "an empty or new folder (this one holds files; use --force to replace "
+            "its run files or --resume to continue its run)",
+        )
 
     def _check_writable(self) -> None:
         """Every run file a resume appends to or replaces opens for writing."""

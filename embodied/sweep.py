@@ -15,7 +15,9 @@ time-averaged metrics, wall time), ``summary.csv`` (per condition: mean and 95 %
 interval over seeds) and ``<metric>.png`` (per condition over time, needs matplotlib).
 
 A failed run is reported with its error and retried once; running the same sweep again
-skips finished runs and resumes interrupted ones from their checkpoints.
+skips finished runs and resumes interrupted ones from their checkpoints. The sweep folder
+is locked for the life of the sweep and every run folder for the life of its run, so a
+second sweep (or run) on the same folder is refused before it touches anything.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from embodied.config import ConfigError, load_toml, parse_set
+from embodied.lock import LOCK_NAME, FolderLock
 from embodied.record import write_table
 
 __all__ = ["Plan", "make_plan", "report", "report_main", "run_sweep", "sweep_main"]
@@ -248,7 +251,27 @@ def run_sweep(
 
     sc = scenario if scenario is not None else get_scenario(plan["scenario"])
     _validate(plan, sc)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(
+            "--out", str(out), f"a folder that can be created ({exc.strerror})"
+        ) from None
+    with FolderLock(out):  # one sweep per folder; each run also locks its own folder
+        return _run_sweep_locked(plan, out, sc, scenario, workers, backend, address, force, quiet)
+
+
+def _run_sweep_locked(
+    plan: Plan,
+    out: Path,
+    sc: Any,
+    scenario: Any,
+    workers: int | None,
+    backend: str,
+    address: str | None,
+    force: bool,
+    quiet: bool,
+) -> dict[str, Any]:
     plan_path = out / "sweep.json"
     if plan_path.exists():
         old = json.loads(plan_path.read_text())
@@ -259,7 +282,7 @@ def run_sweep(
                 "a new folder or the same sweep (it holds a "
                 "different sweep.json; use --force to replace it)",
             )
-    elif any(out.iterdir()) and not force:
+    elif any(f.name != LOCK_NAME for f in out.iterdir()) and not force:
         raise ConfigError("--out", str(out), "an empty or new folder, or a sweep folder")
     plan_path.write_text(json.dumps(plan, indent=2) + "\n")
     ref = sc if scenario is not None else plan["scenario"]
