@@ -15,6 +15,9 @@ to the [0, 1] range the controller evolved with by ``(raw - offset) / scale``, c
 For a robot with other sensor ranges or wheel speeds (the seed's Khepera transfer:
 "rescaling the parameters ... to appropriate ranges"), load with
 ``load(path, input_scale=[...], output_scale=...)``.
+
+Runs on Python 3.8 and later (a real robot's computer often has an older Python than
+the simulator's); tests/test_standalone.py runs it on the oldest interpreter it finds.
 """
 
 from __future__ import annotations
@@ -23,6 +26,13 @@ import json
 import math
 
 __all__ = ["Controller", "load"]
+
+
+def _dot(w: list, x: list) -> float:
+    """sum(w_i x_i) over two lists of one length (zip's length check needs Python 3.10)."""
+    if len(w) != len(x):
+        raise ValueError(f"{len(w)} weights for {len(x)} inputs: genes do not fit the inputs")
+    return sum(wi * xi for wi, xi in zip(w, x))
 
 
 class Controller:
@@ -58,8 +68,7 @@ class Controller:
                 f"expected {len(self.inputs)} readings ({', '.join(self.inputs)}), got {len(raw)}"
             )
         return [
-            min(1.0, max(0.0, (float(r) - o) / s))
-            for r, o, s in zip(raw, self.offset, self.scale, strict=True)
+            min(1.0, max(0.0, (float(r) - o) / s)) for r, o, s in zip(raw, self.offset, self.scale)
         ]
 
     def command(self, x: list) -> tuple[float, float]:
@@ -71,7 +80,7 @@ class Controller:
             out = []
             for o in range(2):
                 w = g[o * per : (o + 1) * per]
-                z = w[-1] + sum(wi * xi for wi, xi in zip(w[:n], x, strict=True))
+                z = w[-1] + _dot(w[:n], x)
                 if rec:
                     z += w[n] * self.state[0] + w[n + 1] * self.state[1]
                 out.append(math.tanh(z))
@@ -85,7 +94,7 @@ class Controller:
             h = []
             for u in range(hdim):
                 w = g[u * per : (u + 1) * per]
-                z = w[-1] + sum(wi * xi for wi, xi in zip(w[:n], x, strict=True))
+                z = w[-1] + _dot(w[:n], x)
                 if elman:
                     z += sum(w[n + q] * self.state[q] for q in range(hdim))
                 h.append(math.tanh(z))
@@ -93,9 +102,7 @@ class Controller:
             out = []
             for o in range(2):
                 w = g[off + o * (hdim + 1) : off + (o + 1) * (hdim + 1)]
-                out.append(
-                    math.tanh(w[-1] + sum(wi * hi for wi, hi in zip(w[:hdim], h, strict=True)))
-                )
+                out.append(math.tanh(w[-1] + _dot(w[:hdim], h)))
             if elman:
                 self.state = h
             return out[0], out[1]

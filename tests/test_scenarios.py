@@ -82,9 +82,7 @@ def test_arena_scales_with_robot_count(name):
     big = sc.config({"robots.count": 4 * small.robots.count})
     a, b = sc.build_arena(small), sc.build_arena(big)
     assert b.area == pytest.approx(4 * a.area)
-    assert len(b.objects) == pytest.approx(4 * len(b.objects) / 4)
-    if a.objects:
-        assert len(b.objects) == 4 * len(a.objects)
+    assert len(b.objects) == 4 * len(a.objects)  # the object density is kept too
 
 
 def test_box_pushing_refuses_external_fitness():

@@ -94,6 +94,7 @@ def _split_world(seed=5, steps=300):
             "run.seed": seed,
             "controller.kind": "perceptron",
             "exchange.protocol": "pgta",
+            "performance.measure": "phi",  # robots differ, so there is a best and a worst
             "exchange.rate": 0.5,
             "exchange.range": 0.3,
             "record.receptions": "all",
@@ -127,6 +128,7 @@ def test_every_genome_change_of_full_steps_is_explained_by_a_reception():
             f"{np.argwhere(changed & ~explained).tolist()}"
         )
     assert accepted_total > 50  # the property was exercised
+    assert np.ptp(w.performance) > 0.1
 
 
 def test_an_isolated_robot_keeps_its_genome_over_full_steps():
