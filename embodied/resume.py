@@ -117,6 +117,8 @@ def choose(
             continue
         payload = pickle.loads(data)
         found = payload.get("identity")
+        if found is None and payload.get("scenario", expected["scenario"]) != expected["scenario"]:
+            found = {**expected, "scenario": payload["scenario"]}  # a format 5 or older one
         if found is not None:
             wrong = _mismatch(found, expected)
             if wrong is not None:

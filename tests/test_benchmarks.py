@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -15,6 +17,7 @@ def _script(name: str, *args: str, timeout: int) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
 
 
+@pytest.mark.slow
 def test_throughput_script_runs_quickly(tmp_path):
     out = tmp_path / "bench.json"
     r = _script(
@@ -37,6 +40,7 @@ def test_snapshot_script_runs_and_refuses_bad_counts():
     assert r.returncode == 2 and "--count" in r.stderr
 
 
+@pytest.mark.slow
 def test_soak_short_version_keeps_invariants_and_memory_flat(tmp_path):
     out = tmp_path / "soak.json"
     args = ["--steps", "10000", "--robots", "100", "--json", str(out)]

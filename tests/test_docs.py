@@ -13,6 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("matplotlib")
 
 
+@pytest.mark.slow
 def test_make_results_runs_sweeps_and_writes_tables_and_figures(tmp_path):
     work, docs = tmp_path / "work", tmp_path / "docs"
     cmd = [

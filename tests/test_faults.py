@@ -483,6 +483,14 @@ def test_resuming_a_completed_run_does_nothing(tmp_path, reference):
     assert _contents(out) == before  # no recording part either: the run made none
 
 
+def test_a_resumed_run_records_only_if_its_run_did(tmp_path, reference):
+    out = _stopped(tmp_path)  # a run made with no recording
+    r = _run([*EMBODIED, "run", "phototaxis", "--resume", str(out), "--quiet"])
+    assert r.returncode == 0, r.stderr
+    assert not list(out.glob("*.rrd"))
+    assert _files(out) == _files(reference[600])
+
+
 # ----------------------------------------------------------------------------- recordings
 
 
@@ -502,12 +510,12 @@ def test_a_recording_cut_by_sigkill_is_repaired_on_resume(tmp_path):
     proc.kill()
     proc.wait(timeout=60)
     torn = verify_recording(out / "recording.rrd")
+    assert torn is not None and "footer" in torn.lower()  # what rerun's verifier rejects
     header, _ = load_checkpoint(out)
     r = _run(
         [*EMBODIED, "run", "phototaxis", "--resume", str(out), "--steps", str(header["step"] + 100)]
     )
     assert r.returncode == 0, r.stderr
-    if torn is not None:  # rerun flushes on its own schedule: usually torn, not always
-        assert "recording.rrd" in r.stderr and "rewritten" in r.stderr
+    assert "recording.rrd" in r.stderr and "rewritten" in r.stderr
     assert verify_recording(out / "recording.rrd") is None
     assert verify_recording(out / "recording.part2.rrd") is None

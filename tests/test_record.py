@@ -249,3 +249,28 @@ def test_accepted_mode_drops_hearings_a_protocol_logged_as_rejected(tmp_path):
         rows = list(csv.DictReader(f))
     assert all(r["accepted"] == "1" for r in rows)
     assert [(int(r["step"]), int(r["sender"]), int(r["receiver"])) for r in rows] == kept
+
+
+def test_a_checkpoint_does_not_grow_with_the_length_of_the_run(tmp_path):
+    """The recorder keeps the first and last rows only, not every row, in memory and in
+    each checkpoint (2,000 rows were 272 kB per checkpoint)."""
+    from embodied.checkpoint import read_checkpoint
+    from embodied.runner import RunOptions, run_scenario
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario("phototaxis")
+    sizes = {}
+    for steps in (200, 2000):
+        cfg = sc.config(
+            {"run.steps": steps, "robots.count": 6, "record.every": 10, "record.genomes_every": 50}
+        )
+        out = tmp_path / f"r{steps}"
+        res = run_scenario(sc, cfg, RunOptions(out=out, no_rrd=True, quiet=True))
+        _, data = read_checkpoint(out / "checkpoint.pkl")
+        sizes[steps] = len(data)
+        rows = (out / "metrics.csv").read_text().splitlines()
+        assert len(rows) == 1 + steps // 10
+        # the summary still has the first and last rows
+        assert res.summary["first_interval"]["step"] == 10
+        assert res.summary["last_interval"]["step"] == steps
+    assert abs(sizes[2000] - sizes[200]) < 200, sizes  # ten times the rows and snapshots

@@ -205,6 +205,7 @@ def _check_rows(out: Path, final: int) -> list[int]:
     return steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_stops_cleanly_and_resumes(tmp_path, sig, code):
     out = tmp_path / "run"

@@ -74,6 +74,7 @@ def test_report_from_folders_alone_matches(tmp_path):
     assert (tmp_path / "s" / "results.csv").read_text() == before
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_and_every_run_completes_once(tmp_path):
     out = tmp_path / "s"
     cmd = [
