@@ -24,6 +24,7 @@ import hashlib
 import json
 import os
 import pickle
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -141,7 +142,9 @@ def load_checkpoint(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """The newest valid checkpoint of a run folder: (header, payload).
 
     Falls back to ``checkpoint.pkl.prev`` when the current file is missing or damaged
-    (a run killed while writing); raises :class:`CheckpointError` if neither is valid.
+    (a run killed while writing) and says so on stderr; raises :class:`CheckpointError`
+    if neither is valid. A resume uses :func:`embodied.resume.choose`, which also checks
+    the run's identity and data files.
     """
     errors = []
     for name in ("checkpoint.pkl", "checkpoint.pkl.prev"):
@@ -153,7 +156,13 @@ def load_checkpoint(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
         except CheckpointError as exc:
             errors.append(exc)
             continue
+        for exc in errors:
+            print(f"warning: {exc}; using {name} (step {header['step']})", file=sys.stderr)
         return header, pickle.loads(data)
     if errors:
         raise errors[0]
-    raise CheckpointError(folder / "checkpoint.pkl", "a run folder with a checkpoint")
+    raise CheckpointError(
+        folder / "checkpoint.pkl",
+        "a run folder with a checkpoint (this one has none: its run stopped before its "
+        f"first checkpoint; start it again with --out {folder} --force)",
+    )
