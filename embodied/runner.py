@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import pickle
 import signal
 import sys
@@ -148,6 +149,9 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
         folder = RunFolder(out, resume=opts.resume, force=opts.force and not opts.resume)
         try:
             result, logger = _run_locked(scenario, cfg, opts, folder, stop)
+        except ConfigError:
+            folder.discard_if_unused()  # refused before work: leave no empty folder behind
+            raise
         finally:
             folder.close()
     if logger is not None and opts.serve:
@@ -160,41 +164,27 @@ def _run_locked(
 ) -> tuple[RunResult, Any]:
     """The run, in a folder this process has locked: (result, rerun logger or None)."""
     doc = _read_config_doc(folder) if opts.resume else {}
-    try:
-        world = scenario.world(cfg)
-    except ConfigError:
-        folder.discard_if_unused()
-        raise
     recorder = Recorder(
         folder,
         cfg,
         meta={"scenario": scenario.name, "command": opts.argv},
         evaluator=scenario.evaluator(cfg) if scenario.evaluator is not None else None,
     )
-    payload = None
-    if opts.resume:
-        recorder.run_id = doc.get("run_id")
-        header, payload = resume.choose(
-            folder.path, resume.identity(scenario.name, cfg, recorder.run_id), recorder.verify
-        )
-        if header["step"] > cfg.run.steps:
-            raise ConfigError(
-                "run.steps",
-                cfg.run.steps,
-                f"at least the {header['step']:,} steps the run has made",
-            )
-        if header["step"] == cfg.run.steps and _status(folder) == "completed":
-            return _nothing_to_do(opts, scenario, folder), None
+    if opts.rrd is not None and not opts.no_rrd:
+        _check_rrd(Path(opts.rrd))
+    chosen = _choose_checkpoint(recorder, scenario, cfg, folder, doc) if opts.resume else None
+    if opts.resume and chosen is None:
+        return _nothing_to_do(opts, scenario, folder), None
+    world = scenario.world(cfg)
+    payload, sync = None, _Sync(None, 0)
+    if chosen is not None:
+        header, payload = chosen
         replay = header["step"] - payload.get("sync_step", header["step"])
         if replay:
-            _say(
-                opts,
-                f"replaying {replay} steps from the sync point at step {header['step'] - replay}",
-            )
+            start = header["step"] - replay
+            _say(opts, f"replaying {replay} steps from the sync point at step {start}")
         sync = _resume_world(world, header, payload, folder, doc)
         recorder.restore(payload["recorder"])  # verified by resume.choose: cuts, never pads
-    else:
-        sync = _Sync(None, 0)
     ident = resume.identity(scenario.name, cfg, recorder.run_id)
     steps = cfg.run.steps
     if opts.max_steps is not None:
@@ -266,15 +256,9 @@ def _run_locked(
         "scenario": scenario.name,
         "recording": str(logger.path) if logger and logger.path else None,
     }
-    try:
-        summary = recorder.write_summary(world, status, wall, error=error, extra=extra)
-    except OSError as exc:
-        summary = recorder.summary(world, status, wall, error=error, extra=extra)
-        if status != "failed":
-            status, code = "failed", 1
-        error = summary["error"] = f"{error}; " if error else ""
-        summary["error"] += f"summary.json not written ({_error_text(exc)})"
-        summary["status"] = status
+    summary = _write_summary(recorder, world, status, wall, error, extra)
+    if summary["status"] != status:  # the summary could not be written
+        status, code = summary["status"], 1
     recorder.close()
     if status == "completed":
         # the final checkpoint is written and verified: the one before it is not needed
@@ -285,6 +269,56 @@ def _run_locked(
     with contextlib.suppress(OSError):  # a closed stdout must not turn into a traceback
         _report(opts, scenario, world, folder, summary, logger, status)
     return RunResult(code, folder.path, summary), logger
+
+
+def _choose_checkpoint(
+    recorder: Recorder, scenario: Scenario, cfg: Config, folder: RunFolder, doc: dict[str, Any]
+) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    """The checkpoint a resume continues from, (header, payload), checked before the
+    world is built or anything written (:func:`embodied.resume.choose`); None when the
+    run is complete already.
+
+    Raises:
+        ConfigError: no usable checkpoint, another run's, or a shorter ``run.steps``.
+    """
+    recorder.run_id = doc.get("run_id")
+    header, payload = resume.choose(
+        folder.path, resume.identity(scenario.name, cfg, recorder.run_id), recorder.verify
+    )
+    if header["step"] > cfg.run.steps:
+        raise ConfigError(
+            "run.steps", cfg.run.steps, f"at least the {header['step']:,} steps the run has made"
+        )
+    if header["step"] == cfg.run.steps and _status(folder) == "completed":
+        return None
+    return header, payload
+
+
+def _check_rrd(path: Path) -> None:
+    """``--rrd FILE`` names a file that can be created (checked before any work)."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir() or not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ConfigError("--rrd", str(path), "a file in an existing, writable folder")
+
+
+def _write_summary(
+    recorder: Recorder,
+    world: World,
+    status: str,
+    wall: float,
+    error: str | None,
+    extra: dict[str, Any],
+) -> dict[str, Any]:
+    """Write summary.json; a run whose summary cannot be written (disk full) has failed,
+    and the summary returned says why."""
+    try:
+        return recorder.write_summary(world, status, wall, error=error, extra=extra)
+    except OSError as exc:
+        summary = recorder.summary(world, "failed", wall, error=error, extra=extra)
+        summary["error"] = (f"{error}; " if error else "") + (
+            f"summary.json not written ({_error_text(exc)})"
+        )
+        return summary
 
 
 def _error_text(exc: BaseException) -> str:

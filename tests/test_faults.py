@@ -519,3 +519,15 @@ def test_a_recording_cut_by_sigkill_is_repaired_on_resume(tmp_path):
     assert "recording.rrd" in r.stderr and "rewritten" in r.stderr
     assert verify_recording(out / "recording.rrd") is None
     assert verify_recording(out / "recording.part2.rrd") is None
+
+
+def test_bad_recording_path_or_shorter_steps_are_refused_before_work(tmp_path):
+    out = tmp_path / "new"
+    r = _run(_cli(out, 600, "--rrd", str(tmp_path / "missing" / "x.rrd")))
+    assert r.returncode == 2 and r.stderr.startswith("error: --rrd")
+    assert not out.exists()  # nothing left behind, not even the lock
+    stopped = _stopped(tmp_path)
+    before = _contents(stopped)
+    r = _resume(stopped, 300)
+    assert r.returncode == 2 and "at least the 450 steps" in r.stderr
+    assert _contents(stopped) == before
