@@ -17,9 +17,18 @@ resume rebuilds that state, replays those steps without observers, checks the ha
 carries on. A run resumed from any checkpoint therefore equals the uninterrupted run bit
 for bit, whatever ``record.checkpoint_every`` is and wherever the run was stopped.
 
-SIGINT and SIGTERM stop the run at the end of the current step: every file is flushed,
-a final checkpoint written, and the exit status is 130 or 143. An exception leaves
-every file readable up to its last row and writes the error and step to ``summary.json``.
+The run folder is locked for the whole run (:mod:`embodied.lock`); a resume picks and
+verifies its checkpoint (:mod:`embodied.resume`) before the world is built or a byte is
+written. A fresh run writes a checkpoint at its first step, so it is resumable from the
+start.
+
+SIGINT and SIGTERM are caught from before the folder is locked to the last byte of the
+final checkpoint and summary. They stop the run at the end of the current step: every
+file is flushed, a final checkpoint written, and the exit status is 130 or 143; a second
+signal during that flush is ignored, and a run whose steps all ran stays ``completed``
+(exit 0). An exception leaves every file readable up to its last row and writes the
+error and step to ``summary.json``; an OSError (disk full, permissions) is reported in
+one line, anything else with its traceback; the exit status is 1.
 """
 
 from __future__ import annotations
