@@ -78,17 +78,17 @@ def test_keep_cuts_back_to_a_prefix_and_refuses_a_short_or_foreign_file(tmp_path
     path = tmp_path / "run" / "genomes.npy"
     full = np.load(path)
     snaps = SnapshotFile(path)
-    snaps.keep([0, 1, 2])
+    snaps.keep(3, 2)
     snaps.close()
     g = np.load(path)
     assert g["steps"].tolist() == [0, 1, 2]
     np.testing.assert_array_equal(g["genomes"], full["genomes"][:3])
     np.testing.assert_array_equal(g["times"], full["times"][:3])
     assert path.stat().st_size == 256 + 3 * g.dtype.itemsize
-    for steps in ([0, 1, 2, 3], [0, 1, 5]):
+    for count, last in ((4, 3), (3, 5)):
         snaps = SnapshotFile(path)
         with pytest.raises(ConfigError, match="genomes.npy"):
-            snaps.keep(steps)
+            snaps.keep(count, last)
         snaps.close()
         assert np.load(path)["steps"].tolist() == [0, 1, 2], "a refused cut must leave the file"
     np.save(tmp_path / "plain.npy", np.zeros(3))
@@ -249,3 +249,28 @@ def test_accepted_mode_drops_hearings_a_protocol_logged_as_rejected(tmp_path):
         rows = list(csv.DictReader(f))
     assert all(r["accepted"] == "1" for r in rows)
     assert [(int(r["step"]), int(r["sender"]), int(r["receiver"])) for r in rows] == kept
+
+
+def test_a_checkpoint_does_not_grow_with_the_length_of_the_run(tmp_path):
+    """The recorder keeps the first and last rows only, not every row, in memory and in
+    each checkpoint (2,000 rows were 272 kB per checkpoint)."""
+    from embodied.checkpoint import read_checkpoint
+    from embodied.runner import RunOptions, run_scenario
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario("phototaxis")
+    sizes = {}
+    for steps in (200, 2000):
+        cfg = sc.config(
+            {"run.steps": steps, "robots.count": 6, "record.every": 10, "record.genomes_every": 50}
+        )
+        out = tmp_path / f"r{steps}"
+        res = run_scenario(sc, cfg, RunOptions(out=out, no_rrd=True, quiet=True))
+        _, data = read_checkpoint(out / "checkpoint.pkl")
+        sizes[steps] = len(data)
+        rows = (out / "metrics.csv").read_text().splitlines()
+        assert len(rows) == 1 + steps // 10
+        # the summary still has the first and last rows
+        assert res.summary["first_interval"]["step"] == 10
+        assert res.summary["last_interval"]["step"] == steps
+    assert abs(sizes[2000] - sizes[200]) < 200, sizes  # ten times the rows and snapshots
