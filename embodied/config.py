@@ -192,9 +192,15 @@ class IRConfig:
     enki_depth: float = param(
         0.008, unit="m", lo=0.0, doc="Enki: sensor depth behind the body edge"
     )
-    table_file: str = param("", doc="lookup table of real readings for walls and boxes")
+    table_file: str = param(
+        "",
+        doc="lookup table of real readings for walls and boxes (default: the shipped "
+        "Khepera wall table)",
+    )
     table_cylinder_file: str = param(
-        "", doc="lookup table for round objects and robots (default: table_file)"
+        "",
+        doc="lookup table for round objects and robots (default: table_file, else the "
+        "shipped Khepera cylinder table)",
     )
     noise_sd: float = param(0.02, lo=0.0, hi=1.0, doc="Gaussian noise per reading")
     gain_sd: float = param(0.1, lo=0.0, hi=1.0, doc="per-robot per-sensor gain variation")
@@ -632,13 +638,6 @@ def build_config(
 
 def check(cfg: Config) -> None:
     """Cross-field checks that a single key's range cannot express."""
-    ir = cfg.sensors.ir
-    if ir.model == "table" and not ir.table_file:
-        raise ConfigError(
-            "sensors.ir.table_file",
-            ir.table_file,
-            "a lookup-table file when sensors.ir.model = table",
-        )
     m = cfg.exchange.medea
     if m.sigma_min > m.sigma_max:
         raise ConfigError("exchange.medea.sigma_min", m.sigma_min, "<= exchange.medea.sigma_max")

@@ -19,7 +19,8 @@ IR proximity has three response models (``sensors.ir.model``):
 ``table``
     Readings sampled on a real robot at 180 bearings and 20 distances
     (Miglino, Lund & Nolfi 1995), interpolated; each object in range adds its reading.
-    Reads any file in the format of ``shared/data/khepera-ir`` (see :func:`load_table`).
+    Reads any file in the format of the shipped ``embodied/data/khepera-ir`` tables (see
+    :func:`load_table`).
 
 Noise (DESIGN.md section 4): every reading is ``clip(g * s + o + sd * n, 0, 1)`` with a
 fixed per-robot per-sensor gain g ~ 1 + N(0, gain_sd) and offset o ~ N(0, offset_sd)
@@ -69,6 +70,21 @@ class IRTable:
     @property
     def extent(self) -> float:
         return self.d0 + (self.values.shape[2] - 1) * self.step
+
+
+KHEPERA_TABLES = Path(__file__).resolve().parent / "data" / "khepera-ir"
+"""The real Khepera tables shipped with the package (evorobotpy2, GPL-3.0: see the
+README and LICENSE in that folder)."""
+
+
+def table_files(table_file: str, table_cylinder_file: str) -> tuple[str, str]:
+    """The (wall, round object) table files of ``sensors.ir``: the files named, else the
+    shipped Khepera tables (wall for walls and boxes, cylinder for round objects and
+    robots). A named ``table_file`` alone serves both, as before."""
+    if not table_file:
+        wall = str(KHEPERA_TABLES / "khepera-wall.sample")
+        return wall, table_cylinder_file or str(KHEPERA_TABLES / "khepera-cylinder.sample")
+    return table_file, table_cylinder_file or table_file
 
 
 def load_table(path: str | Path, key: str = "sensors.ir.table_file") -> IRTable:
@@ -343,10 +359,11 @@ class Sensors:
         self.wall_table: IRTable | None = None
         self.cyl_table: IRTable | None = None
         if ir.model == "table":
-            self.wall_table = load_table(ir.table_file, "sensors.ir.table_file")
+            wall_file, cyl_file = table_files(ir.table_file, ir.table_cylinder_file)
+            self.wall_table = load_table(wall_file, "sensors.ir.table_file")
             self.cyl_table = (
-                load_table(ir.table_cylinder_file, "sensors.ir.table_cylinder_file")
-                if ir.table_cylinder_file
+                load_table(cyl_file, "sensors.ir.table_cylinder_file")
+                if cyl_file != wall_file
                 else self.wall_table
             )
             for key, t in (

@@ -45,6 +45,11 @@ from embodied.record import write_table
 
 __all__ = ["Plan", "make_plan", "report", "report_main", "run_sweep", "sweep_main"]
 
+NO_MATPLOTLIB = (
+    "plots: none written: matplotlib is not installed "
+    "(pip install matplotlib, or the [plots] extra: pip install -e '.[plots]')"
+)
+
 # two-sided 97.5 % quantiles of Student's t for 1..30 degrees of freedom (then ~normal)
 _T975 = [
     12.706,
@@ -174,6 +179,24 @@ def _execute(scenario_ref: Any, overrides: dict[str, Any], out: str, resume: boo
         }
 
 
+def _extract(data: bytes, folder: Path) -> None:
+    """Unpack a run folder's tar archive into ``folder``, refusing any member that is not
+    a plain file or folder inside it. ``extractall(filter="data")`` does this from Python
+    3.11.4 (and 3.12) on; 3.11.0 to 3.11.3 lack the ``filter`` argument, so the check is
+    made here on every version."""
+    root = folder.resolve()
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        members = tar.getmembers()
+        for m in members:
+            target = (root / m.name).resolve()
+            if not (m.isfile() or m.isdir()) or (target != root and root not in target.parents):
+                raise ValueError(f"unsafe member {m.name!r} in a run archive")
+        if hasattr(tarfile, "data_filter"):
+            tar.extractall(folder, members=members, filter="data")
+        else:  # pragma: no cover (Python < 3.11.4; the members were checked above)
+            tar.extractall(folder, members=members)
+
+
 def _execute_packed(scenario_ref: Any, overrides: dict[str, Any], packed: bytes | None) -> dict:
     """Ray worker: run in a temporary folder, send the folder back as a tar archive."""
     tmp = Path(tempfile.mkdtemp(prefix="embodied-ray-"))
@@ -181,8 +204,7 @@ def _execute_packed(scenario_ref: Any, overrides: dict[str, Any], packed: bytes 
     resume = packed is not None
     if packed:
         out.mkdir()
-        with tarfile.open(fileobj=io.BytesIO(packed)) as tar:
-            tar.extractall(out, filter="data")
+        _extract(packed, out)
     result = _execute(scenario_ref, overrides, str(out), resume)
     buf = io.BytesIO()
     with tarfile.open(fileobj=buf, mode="w") as tar:
@@ -228,6 +250,44 @@ class _Progress:
         sys.stderr.flush()
 
 
+def _connect_ray(address: str | None) -> Any:
+    """Import Ray and connect to ``address`` (a ``ray://host:10001`` client address, a
+    cluster's ``host:6379``, or None for a new local Ray); errors are one line."""
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError(
+            "--backend",
+            "ray",
+            "needs Ray, which is not installed; install it with "
+            "pip install -e '.[ray]' (from a clone) or pip install 'embodied[ray]'",
+        ) from None
+    if ray.is_initialized():
+        return ray
+    kwargs: dict[str, Any] = {"log_to_driver": False}
+    if address is None:
+        kwargs["include_dashboard"] = False
+    elif address.startswith("ray://"):
+        try:
+            import grpc  # noqa: F401  (Ray's client needs ray[client]'s grpcio)
+        except ImportError:
+            raise ConfigError(
+                "--address",
+                address,
+                "a ray:// address needs Ray's client: pip install 'ray[client]' "
+                "(the [ray] extra includes it)",
+            ) from None
+    try:
+        ray.init(address=address, **kwargs)
+    except Exception as exc:  # ConnectionError, ValueError, grpc errors: all one line
+        where = address or "a new local Ray"
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(
+            "--address", where, f"a reachable Ray cluster (connecting failed: {msg})"
+        ) from None
+    return ray
+
+
 def run_sweep(
     plan: Plan,
     out: Path,
@@ -248,6 +308,8 @@ def run_sweep(
 
     sc = scenario if scenario is not None else get_scenario(plan["scenario"])
     _validate(plan, sc)
+    if backend == "ray":
+        ray = _connect_ray(address)  # before anything is written
     out.mkdir(parents=True, exist_ok=True)
     plan_path = out / "sweep.json"
     if plan_path.exists():
@@ -292,8 +354,7 @@ def run_sweep(
             if folder.exists():
                 shutil.rmtree(folder)
             folder.mkdir(parents=True)
-            with tarfile.open(fileobj=io.BytesIO(result["archive"])) as tar:
-                tar.extractall(folder, filter="data")
+            _extract(result["archive"], folder)
         if result["status"] == "completed":
             prog.done += 1
             failures.pop(run["index"], None)
@@ -306,14 +367,6 @@ def run_sweep(
         return True
 
     if backend == "ray":
-        try:
-            import ray
-        except ImportError:
-            raise ConfigError(
-                "--backend", "ray", "Ray installed: pip install 'embodied[ray]'"
-            ) from None
-        if not ray.is_initialized():
-            ray.init(address=address, log_to_driver=False, include_dashboard=False)
         remote = ray.remote(_execute_packed)
         prog.slots = max(1, int(ray.cluster_resources().get("CPU", 1)))
         pending = {submit(run, st): run for run, st in todo}
@@ -441,7 +494,11 @@ def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
         summary_rows.append(srow)
     write_table(out / "summary.csv", summary_rows)
     plotted = _plots(out, plan, series, metrics)
+    note = None
+    if plotted == [NO_MATPLOTLIB]:
+        plotted, note = [], NO_MATPLOTLIB
     return {
+        "plot_note": note,
         "runs": len(rows),
         "completed": sum(r["status"] == "completed" for r in rows),
         "failed": sum(r["status"] == "failed" for r in rows),
@@ -466,7 +523,7 @@ def _plots(
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return []
+        return [NO_MATPLOTLIB]
     first = next((m for runs in series.values() for m in runs if m), [])
     if not first:
         return []
@@ -512,6 +569,58 @@ def _parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
     return grid
 
 
+def _dotted(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested TOML tables and dotted keys to flat dotted keys: ``exchange.rate = [..]``
+    under ``[grid]``, ``[grid.exchange]`` with ``rate = [..]`` and ``"exchange.rate" =
+    [..]`` all give ``{"exchange.rate": [..]}``."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(_dotted(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def read_sweep_file(
+    path: str | Path,
+) -> tuple[dict[str, list[Any]], dict[str, Any], int | None, int | None]:
+    """Read a ``--file`` sweep: ``(grid, fixed keys, seeds, sweep_seed)``.
+
+    The file has an optional top-level ``seeds`` and ``sweep_seed`` (integers), a
+    ``[grid]`` table whose leaves are non-empty lists (every combination runs) and a
+    ``[set]`` table of keys fixed for every run; both tables take dotted keys or nested
+    tables, as ``--config`` does::
+
+        seeds = 10
+        [grid]
+        exchange.rate = [0.05, 0.1]
+        exchange.protocol = ["pgta", "none"]
+        [set]
+        run.steps = 20000
+    """
+    doc = load_toml(path)
+    unknown = sorted(set(doc) - {"seeds", "sweep_seed", "grid", "set"})
+    if unknown:
+        raise ConfigError(
+            unknown[0], doc[unknown[0]], "not a sweep file key (seeds, sweep_seed, [grid], [set])"
+        )
+    for name in ("grid", "set"):
+        if not isinstance(doc.get(name, {}), dict):
+            raise ConfigError(name, doc[name], f"a table ([{name}]) of configuration keys")
+    grid = _dotted(doc.get("grid", {}))
+    for k, v in grid.items():
+        if not isinstance(v, list) or not v:
+            raise ConfigError(f"grid.{k}", v, "a non-empty list of values")
+    counts: list[int | None] = []
+    for name, lo in (("seeds", 1), ("sweep_seed", 0)):
+        v = doc.get(name)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+            raise ConfigError(name, v, f"an integer >= {lo}")
+        counts.append(v)
+    return grid, _dotted(doc.get("set", {})), counts[0], counts[1]
+
+
 def sweep_main(argv: Sequence[str]) -> int:
     from embodied.scenario import get_scenario
 
@@ -528,7 +637,8 @@ def sweep_main(argv: Sequence[str]) -> int:
     p.add_argument(
         "--file",
         metavar="SWEEP.toml",
-        help="TOML with [grid] (lists), optional [set], seeds, sweep_seed",
+        help="TOML sweep file: [grid] of lists (dotted keys or nested tables), optional "
+        "[set] of fixed keys, seeds, sweep_seed (see README)",
     )
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="a key fixed for every run"
@@ -553,14 +663,11 @@ def sweep_main(argv: Sequence[str]) -> int:
         fixed = parse_set(a.set)
         seeds, sweep_seed = a.seeds, a.sweep_seed
         if a.file:
-            doc = load_toml(a.file)
-            for k, v in doc.get("grid", {}).items():
-                if not isinstance(v, list) or not v:
-                    raise ConfigError(f"grid.{k}", v, "a non-empty list of values")
-                grid[k] = v
-            fixed.update(doc.get("set", {}))
-            seeds = int(doc.get("seeds", seeds))
-            sweep_seed = int(doc.get("sweep_seed", sweep_seed))
+            file_grid, file_fixed, file_seeds, file_seed = read_sweep_file(a.file)
+            grid.update(file_grid)
+            fixed.update(file_fixed)
+            seeds = file_seeds if file_seeds is not None else seeds
+            sweep_seed = file_seed if file_seed is not None else sweep_seed
         if a.steps is not None:
             fixed["run.steps"] = a.steps
         if a.robots is not None:
@@ -597,6 +704,10 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
             f"{m:.3f} [{lo:.3f}, {hi:.3f}] over {s['completed']} runs"
         )
     print(f"results: {out / 'results.csv'}, summary: {out / 'summary.csv'}")
+    if summary.get("plot_note"):
+        print(summary["plot_note"])
+    elif summary.get("plots"):
+        print("plots: " + ", ".join(str(out / p) for p in summary["plots"]))
 
 
 def report_main(argv: Sequence[str]) -> int:

@@ -4,13 +4,15 @@
 population, one robot's genome given to every robot, or the most common lineage's) and
 evaluates them frozen (no exchange, no mutation) in fresh worlds, under conditions:
 noise scaled (``--noise 0,1,2`` multiplies every sensor and motor noise and the per-robot
-sensor variation), another IR model (``--ir-model table --table FILE``), another robot
+sensor variation), another IR model (``--ir-model table``: the real Khepera tables shipped in
+``embodied/data/khepera-ir``, or ``--table FILE``), another robot
 count (``--robots 1,20``; 1 is the lone robot), arena variants (``--variant KEY=VALUE``),
 each over ``--trials`` seeds (fresh start poses and sensor variation), next to the
 scenario's hand-designed baseline under the same conditions. Scores are the scenario's
 external measures (the true task outcome) beside the internal performance the robots
 evolved on; per condition both the mean ``f_avg`` and the worst case ``f_min`` over trials
-(the seed's eqs. 4.1 and 4.2) and the spread are reported.
+(eqs. 4.1 and 4.2 of the evolutionary-robotics textbook chapter this project
+follows) and the spread are reported.
 
 Output in ``RUN_DIR/validation/`` (or ``--out``): ``validation.csv`` (one row per genome
 set x condition x trial), ``summary.csv`` (printed too) and ``validation.png``.
@@ -199,9 +201,7 @@ def validate(
         conds.append((f"noise x{s:g}", {"noise": s}))
     for m in ir_models:
         extra = {"sensors.ir.model": m}
-        if m == "table":
-            if not table:
-                raise ConfigError("--table", table, "a lookup-table file for --ir-model table")
+        if m == "table" and table:
             extra["sensors.ir.table_file"] = table
         conds.append((f"IR {m}", {"set": extra}))
     for n in robots:
@@ -351,7 +351,11 @@ def validate_main(argv: Sequence[str]) -> int:
     p.add_argument("--trials", type=int, default=5)
     p.add_argument("--noise", default="1", help="noise scales, e.g. 0,1,2")
     p.add_argument("--ir-model", default="", help="other IR models, e.g. table,enki")
-    p.add_argument("--table", help="lookup table for --ir-model table")
+    p.add_argument(
+        "--table",
+        help="lookup table for --ir-model table (default: the real Khepera tables shipped "
+        "in embodied/data/khepera-ir)",
+    )
     p.add_argument("--robots", default="", help="robot counts, e.g. 1,20 (1: alone)")
     p.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--steps", type=int, help="steps per trial (default min(run, 3000))")

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from embodied import Arena, World, build_config
-
-SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "khepera-ir"
+from embodied.sensors import KHEPERA_TABLES
 
 
 def arena_for(n: int, cover: float = 0.1, **kwargs) -> Arena:
@@ -26,9 +25,8 @@ def make_world(n: int = 20, arena: Arena | None = None, reward=None, **overrides
 
 @pytest.fixture
 def khepera_tables() -> Path:
-    if not (SHARED_DATA / "khepera-wall.sample").exists():
-        pytest.skip(f"real Khepera tables not found in {SHARED_DATA}")
-    return SHARED_DATA
+    """The real Khepera tables shipped in the package (embodied/data/khepera-ir)."""
+    return KHEPERA_TABLES
 
 
 @pytest.fixture

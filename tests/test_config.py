@@ -45,7 +45,6 @@ def test_defaults_are_valid_and_frozen():
         ("controller.inputs", ["ir", "ir"], "at most once"),
         ("robot.wheel_base", 0.5, "body diameter"),
         ("exchange.medea.sigma_min", 0.9, "sigma_max"),
-        ("sensors.ir.model", "table", "sensors.ir.table_file"),
     ],
 )
 def test_bad_values_name_the_key(key, value, fragment):

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import embodied
 from embodied import (
     Arena,
     Box,
@@ -249,3 +251,30 @@ def test_ray_response_in_the_caster_equals_the_reference(name):
         np.testing.assert_array_equal(s.ir_raw, ref)
         seen += int((ref > 0).sum())
     assert seen > 50, "too few sensors saw anything for the comparison to mean much"
+
+
+def test_table_model_without_a_file_uses_the_shipped_khepera_tables(khepera_tables):
+    # issue 19: `--ir-model table` from a clone, with no --table and nothing outside it
+    assert khepera_tables.is_relative_to(Path(embodied.__file__).parent)
+    for name in ("khepera-wall.sample", "khepera-cylinder.sample", "LICENSE", "README.md"):
+        assert (khepera_tables / name).is_file(), name
+    assert "GNU GENERAL PUBLIC LICENSE" in (khepera_tables / "LICENSE").read_text()[:200]
+    assert "evorobotpy2" in (khepera_tables / "README.md").read_text()
+    wall = load_table(khepera_tables / "khepera-wall.sample")
+    cyl = load_table(khepera_tables / "khepera-cylinder.sample")
+    w = _one_robot(
+        Arena.rectangle(1.0, 1.0), R + 0.005, 0.5, math.pi, **{"sensors.ir.model": "table"}
+    )
+    np.testing.assert_array_equal(w.sensors.wall_table.values, wall.values)
+    np.testing.assert_array_equal(w.sensors.cyl_table.values, cyl.values)
+    np.testing.assert_allclose(w.ir[0], np.minimum(1.0, wall.values[:, 0, 0]), atol=1e-9)
+    # a named table_file alone still serves walls and round objects
+    f = str(khepera_tables / "khepera-wall.sample")
+    w = _one_robot(
+        Arena.rectangle(1.0, 1.0),
+        0.5,
+        0.5,
+        0.0,
+        **{"sensors.ir.model": "table", "sensors.ir.table_file": f},
+    )
+    assert w.sensors.cyl_table is w.sensors.wall_table
