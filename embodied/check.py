@@ -1,8 +1,9 @@
 """A checker any user can run on any world: shapes, finiteness, bounds, determinism.
 
-Like Gymnasium's ``check_env``: ``check_world(make)`` builds two worlds with the same
-seed, steps them side by side and raises :class:`CheckError` with a precise message at
-the first violated invariant. It is run over every scenario in the test suite.
+Like Gymnasium's ``check_env``: ``check_world(world)`` (or ``check_world(make)``, a
+function that builds one) steps two same-seed worlds side by side and raises
+:class:`CheckError` with a precise message at the first violated invariant. It is run
+over every scenario in the test suite.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from embodied.arena import Polygon
 from embodied.geometry import build_point_grid, neighbours_within
 from embodied.world import World
 
-__all__ = ["CheckError", "check_invariants", "check_world", "robot_gaps", "state_hash"]
+__all__ = ["CheckError", "check_invariants", "check_world", "robot_gaps", "state_hash", "twin"]
 
 
 class CheckError(AssertionError):
@@ -141,14 +142,44 @@ def robot_gaps(world: World) -> tuple[np.ndarray, list[str]]:
     return gap, what
 
 
-def check_world(make: Callable[[], World], steps: int = 200) -> str:
-    """Build two worlds with ``make``, step both, check invariants and bit-identity.
+def twin(world: World) -> World:
+    """A new world in the state of ``world``: built from its configuration, arena, reward
+    and input groups, then given its :meth:`World.state_dict` (the route a resume takes)."""
+    w = World(world.cfg, world.arena, reward=world.reward_fn, input_groups=world.extra_groups)
+    w.load_state_dict(world.state_dict())
+    return w
 
-    Returns the final state hash.
+
+def check_world(world: World | Callable[[], World], steps: int = 200) -> str:
+    """Check a world's invariants and its determinism; returns the final state hash.
+
+    ``world`` is either a :class:`World` or a function of no arguments that builds one
+    (``lambda: sc.world(cfg)``). A factory is called twice and both worlds must match
+    before the first step. A world is checked where it stands, then two copies restored
+    from its state (:func:`twin`) are stepped instead of it, so the world passed in is
+    left as it was (a restored pymunk space orders its contacts its own way, so the
+    copies agree with each other but may drift from the original: DESIGN.md section 3).
+    Either way both are stepped ``steps`` times side by side, with
+    :func:`check_invariants` after every step and their :func:`state_hash` compared
+    every 10 steps and at the end.
+
+    Raises:
+        CheckError: the first invariant that does not hold, or the step by which the
+            two same-seed worlds diverged.
     """
-    a, b = make(), make()
-    if state_hash(a) != state_hash(b):
-        raise CheckError("two worlds built from the same seed differ before the first step")
+    if isinstance(world, World):
+        check_invariants(world)
+        a, b = twin(world), twin(world)
+        if not state_hash(a) == state_hash(b) == state_hash(world):
+            raise CheckError("a world restored from this world's state differs from it")
+    elif callable(world):
+        a, b = world(), world()
+        if state_hash(a) != state_hash(b):
+            raise CheckError("two worlds built from the same seed differ before the first step")
+    else:
+        raise TypeError(
+            f"check_world takes a World or a function that builds one, not {type(world).__name__}"
+        )
     for t in range(steps):
         a.step()
         b.step()

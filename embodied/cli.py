@@ -12,11 +12,13 @@ run records or shows something; the simulation modules never import it.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from embodied.config import Config, ConfigError, build_config, describe, parse_set
 
@@ -157,12 +159,32 @@ def run_command(scenario, argv: Sequence[str], prog: str) -> int:
     return result.exit_code
 
 
+def _closed_pipe_ok(fn: Callable[..., int]) -> Callable[..., int]:
+    """Output piped into a reader that stops early (``--list-config | head``) ends the
+    command quietly, as ``cat`` does, instead of with a BrokenPipeError traceback."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> int:
+        try:
+            status = fn(*args, **kwargs)
+            sys.stdout.flush()
+            return status
+        except BrokenPipeError:
+            # Python flushes stdout again at exit: point it at /dev/null first
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return 0
+
+    return wrapper
+
+
 def scenario_main(scenario) -> None:
     """Entry point of ``python scenarios/<name>.py``."""
     prog = f"python scenarios/{scenario.name}.py"
-    raise SystemExit(run_command(scenario, sys.argv[1:], prog))
+    raise SystemExit(_closed_pipe_ok(run_command)(scenario, sys.argv[1:], prog))
 
 
+@_closed_pipe_ok
 def main(argv: Sequence[str] | None = None) -> int:
     """The ``embodied`` console script."""
     from embodied.scenario import get_scenario, registry

@@ -32,15 +32,22 @@ class Progress:
         self._last = 0.0
         self._s0 = 0
         self._next_line = 0
+        self._rate_t0: float | None = None
+        self._rate_s0 = 0
 
     def on_start(self, world: World) -> None:
         self._t0 = time.perf_counter()
         self._s0 = world.step_index
+        self._rate_t0 = None
         self._next_line = world.step_index + max(1, self.total // 10)
 
     def on_step(self, world: World) -> None:
         now = time.perf_counter()
         t = world.step_index
+        if self._rate_t0 is None:
+            # the rate is timed from the end of the first step: that step carries the
+            # start-up (and, on a new machine, most of numba's compiling)
+            self._rate_t0, self._rate_s0 = now, t
         if self.tty:
             if now - self._last >= 0.2 or t >= self.total:
                 self._last = now
@@ -60,17 +67,20 @@ class Progress:
     def _line(self, world: World, now: float) -> str:
         t = world.step_index
         frac = min(1.0, t / self.total)
-        elapsed = max(1e-9, now - self._t0)
-        rate = (t - self._s0) / elapsed
-        eta = (self.total - t) / rate if rate > 0 else float("inf")
+        rate = eta = float("nan")  # unknown until steps after the first have been timed
+        r0 = self._rate_t0
+        if r0 is not None and t > self._rate_s0 and now - r0 > 0.2:
+            rate = (t - self._rate_s0) / (now - r0)
+            eta = (self.total - t) / rate
         bar = ""
         if self.tty:
             width = 24
             full = int(frac * width)
             bar = "[" + "#" * full + "-" * (width - full) + "] "
-        eta_s = f"{eta:5.0f}s" if eta != float("inf") else "    ?"
+        eta_s = f"{eta:5.0f}s" if eta == eta else "    ?"
+        rate_s = f"{rate:,.0f} steps/s" if rate == rate else "? steps/s"
         return (
-            f"{self.label} {bar}{t}/{self.total} {100 * frac:3.0f}% | {rate:,.0f} steps/s | "
+            f"{self.label} {bar}{t}/{self.total} {100 * frac:3.0f}% | {rate_s} | "
             f"ETA {eta_s} | perf {world.performance.mean():.3f} | active {int(world.alive.sum())}"
             f" | genes accepted {world.total_accepted:,}"
         )

@@ -37,6 +37,7 @@ from typing import Any
 
 from embodied.check import state_hash
 from embodied.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from embodied.compilenotice import CompileNotice
 from embodied.config import Config, ConfigError
 from embodied.progress import Progress
 from embodied.record import Recorder, RunFolder
@@ -122,9 +123,17 @@ def _say(opts: RunOptions, msg: str) -> None:
 def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult:
     """Run (or resume) a scenario into a run folder; see the module docstring.
 
+    On a machine whose numba cache lacks the kernels, what is being compiled is reported
+    on stderr while it happens (:class:`~embodied.compilenotice.CompileNotice`).
+
     Raises:
         ConfigError: bad input, before anything is written (the CLI exits 2).
     """
+    with CompileNotice(quiet=opts.quiet) as notice:
+        return _run(scenario, cfg, opts, notice)
+
+
+def _run(scenario: Scenario, cfg: Config, opts: RunOptions, notice: CompileNotice) -> RunResult:
     out = opts.out or default_out(scenario.name, cfg.run.seed)
     payload = None
     if opts.resume:
@@ -193,9 +202,12 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
         obs.on_start(world)
     try:
         with _signals(stop):
+            first = world.step_index + 1
             while world.step_index < steps and stop.signum is None:
                 world.step()
                 t = world.step_index
+                if t == first:
+                    notice.finish()  # the first step compiles most kernels
                 if t % cfg.run.resync_every == 0:
                     sync = _resync(world)
                 if every and t % every == 0 and t < steps:

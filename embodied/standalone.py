@@ -12,8 +12,9 @@ to the [0, 1] range the controller evolved with by ``(raw - offset) / scale``, c
 ``step`` returns wheel speeds in the robot's units (``output_scale`` times the command in
 [-1, 1]) and keeps recurrent state between calls; ``reset()`` clears it.
 
-For a robot with other sensor ranges or wheel speeds (the seed's Khepera transfer:
-"rescaling the parameters ... to appropriate ranges"), load with
+For a robot with other sensor ranges or wheel speeds (the Khepera transfer of the
+evolutionary-robotics textbook chapter this simulator follows: "rescaling the parameters
+... to appropriate ranges"), load with
 ``load(path, input_scale=[...], output_scale=...)``.
 """
 

@@ -39,6 +39,7 @@ import numpy as np
 from embodied.config import Config, ConfigError, build_config, parse_set
 from embodied.record import write_table
 from embodied.snapshots import load_genomes
+from embodied.sweep import NO_MATPLOTLIB
 
 __all__ = ["export", "export_main", "load_run", "validate", "validate_main"]
 
@@ -233,9 +234,9 @@ def validate(
     write_table(dest / "validation.csv", rows)
     summary = _summarise(rows, score, higher)
     write_table(dest / "summary.csv", summary)
-    _plot(dest / "validation.png", summary, score, label)
+    plotted = _plot(dest / "validation.png", summary, score, label)
     if not quiet:
-        _print(summary, score, higher, dest)
+        _print(summary, score, higher, dest, plotted)
     return summary
 
 
@@ -257,7 +258,9 @@ def _summarise(rows: list[dict[str, Any]], score: str, higher: bool) -> list[dic
     return out
 
 
-def _print(summary: list[dict[str, Any]], score: str, higher: bool, dest: Path) -> None:
+def _print(
+    summary: list[dict[str, Any]], score: str, higher: bool, dest: Path, plotted: bool
+) -> None:
     worst = "worst" if higher else "worst (max)"
     print(f"\n{score} ({'higher' if higher else 'lower'} is better), internal performance:")
     for s in summary:
@@ -266,17 +269,21 @@ def _print(summary: list[dict[str, Any]], score: str, higher: bool, dest: Path) 
             f"{worst} {s[score + ':f_min']:.4g}  sd {s[score + ':sd']:.3g}  | internal "
             f"{s['internal_performance:f_avg']:.3f}"
         )
-    print(f"written: {dest / 'validation.csv'}, {dest / 'summary.csv'}, {dest / 'validation.png'}")
+    files = [dest / "validation.csv", dest / "summary.csv"]
+    print("written: " + ", ".join(map(str, files + ([dest / "validation.png"] if plotted else []))))
+    if not plotted:
+        print(NO_MATPLOTLIB.replace("plots:", "validation.png:"))
 
 
-def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> None:
+def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> bool:
+    """Write the score-by-condition plot; False (and nothing written) without matplotlib."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return
+        return False
     conds = list(dict.fromkeys(s["condition"] for s in summary))
     fig, ax = plt.subplots(figsize=(max(4, 1.2 * len(conds)), 3.5))
     for k, (g, marker) in enumerate(((label, "o"), ("baseline", "s"))):
@@ -296,6 +303,15 @@ def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> 
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return True
+
+
+def _numbers(option: str, text: str, kind: type, allowed: str) -> list[Any]:
+    """A comma-separated list of numbers of one option; errors name the option."""
+    try:
+        return [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(option, text, allowed) from None
 
 
 # ----------------------------------------------------------------------------- export
@@ -367,10 +383,12 @@ def validate_main(argv: Sequence[str]) -> int:
     try:
         if a.trials < 1:
             raise ConfigError("--trials", a.trials, "an integer >= 1")
-        noise = [float(x) for x in a.noise.split(",") if x.strip()]
-        if any(x < 0 for x in noise):
+        noise = _numbers("--noise", a.noise, float, "non-negative scales, e.g. 0,1,2")
+        if any(not x >= 0 for x in noise):
             raise ConfigError("--noise", a.noise, "non-negative scales, e.g. 0,1,2")
-        robots = [int(x) for x in a.robots.split(",") if x.strip()]
+        robots = _numbers("--robots", a.robots, int, "robot counts >= 1, e.g. 1,20")
+        if any(x < 1 for x in robots):
+            raise ConfigError("--robots", a.robots, "robot counts >= 1, e.g. 1,20")
         validate(
             a.folder,
             which="lineage" if a.lineage else "population",

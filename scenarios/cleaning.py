@@ -1,7 +1,8 @@
-"""Cleaning: robots push round garbage out of the middle of the arena (the seed, 4.1.1).
+"""Cleaning: robots push round garbage out of the middle of the arena (the textbook
+cleaning robot, section 4.1.1 of the evolutionary-robotics chapter this project follows).
 
 Thirty light cylinders (2 cm radius, 30 g, floor friction 0.4) lie in the middle of a
-1.5 x 1.5 m arena; "clean" means pushed toward the walls. Controllers are the seed's rule
+1.5 x 1.5 m arena; "clean" means pushed toward the walls. Controllers are the chapter's rule
 machines: 4 states, each with wheel speeds and 2 rules "IF sensor k > threshold THEN go
 to state j" over the 8 IR sensors, all evolvable. Gene exchange is PGTA.
 
@@ -11,12 +12,12 @@ its optical floor sensor says it is actually moving forward (ground speed above
 ``task.moving``), so shoving a wall does not count. Its performance is the running mean
 of that reward over 50 s.
 
-External measure (the seed's): ``external_garbage_msd`` is the mean square distance of
+External measure (the chapter's): ``external_garbage_msd`` is the mean square distance of
 the garbage from the arena centre, divided by its value at the start (higher is
 cleaner); also ``external_garbage_outer_fraction``, garbage within ``task.band`` of a
 wall. Start layouts (``task.layout``): ``grid``, ``random``, ``ring``, ``cluster``.
 
-How this differs from the original: the seed's cleaning robot worked alone and was scored
+How this differs from the original: the chapter's cleaning robot worked alone and was scored
 at the end of a fixed evaluation; here 10 robots share the arena and evolve on the
 internal pushing reward, and the external score is recorded along the way.
 """
@@ -134,7 +135,7 @@ class Garbage(Evaluator):
 
 SCENARIO = Scenario(
     name="cleaning",
-    summary="rule-machine robots push garbage out of the middle (the seed's cleaning task)",
+    summary="rule-machine robots push garbage out of the middle (the textbook cleaning robot)",
     arena=arena,
     reference_robots=10,
     task=Task,

@@ -32,6 +32,23 @@ def test_check_world_passes_and_detects_divergence():
         check_world(lambda: make_world(5, **{"run.seed": next(seeds)}), steps=5)
 
 
+def test_check_world_takes_a_world_as_the_readme_shows():
+    # issue 19: `embodied.check.check_world(world)` raised "'World' object is not callable"
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario("phototaxis")
+    world = sc.world(sc.config({"robots.count": 8, "run.seed": 3}))
+    world.run(20)
+    before = state_hash(world)
+    check_world(world, steps=30)
+    assert state_hash(world) == before  # the world passed in is not stepped
+    world.battery[1] = -1.0
+    with pytest.raises(CheckError, match="battery"):
+        check_world(world, steps=1)
+    with pytest.raises(TypeError, match="World or a function"):
+        check_world(42)
+
+
 def test_check_invariants_catches_bad_state():
     w = make_world(5)
     w.battery[2] = -1.0

@@ -1,0 +1,102 @@
+"""Telling the user that numba is compiling, and how far it has got.
+
+The step's kernels are compiled by numba the first time a run calls them and cached on
+disk (``__pycache__`` or ``NUMBA_CACHE_DIR``), so a new machine (or a new version)
+spends its first run's start compiling. Without a word that looks like a hang.
+:class:`CompileNotice` listens to numba's ``numba:compile`` event, which numba fires
+only for a real compilation (not for a cache load), and reports each top-level kernel
+as it is compiled: on a terminal one line updated in place, elsewhere a line every few
+seconds, then one closing line with the count and time. A run whose kernels are all
+cached prints nothing.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, TextIO
+
+from numba.core import event
+
+__all__ = ["CompileNotice"]
+
+HEADER = "compiling kernels, once per machine (numba caches them for later runs)"
+
+
+class CompileNotice(event.Listener):
+    """Context manager reporting numba compilations on ``stream`` (default stderr).
+
+    Args:
+        stream: where to write.
+        quiet: report nothing (the listener is still a no-op context manager).
+    """
+
+    def __init__(self, stream: TextIO | None = None, quiet: bool = False) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.quiet = quiet
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.depth = 0
+        self.count = 0  # top-level kernels compiled
+        self.seconds = 0.0  # time spent compiling them
+        self._t_start = 0.0
+        self._last_line = 0.0
+        self._open = False  # a tty line is being updated
+
+    # numba's listener interface: every compilation, nested ones included
+    def on_start(self, ev: Any) -> None:
+        if self.depth == 0:
+            self._t_start = time.perf_counter()
+            if self.count == 0 and not self.quiet:
+                self._write(f"{HEADER} ...", final=False)
+            self._name = _name(ev)
+            if self.tty and not self.quiet:
+                self._write(f"{HEADER}: {self.count} done, now {self._name}", final=False)
+        self.depth += 1
+
+    def on_end(self, ev: Any) -> None:
+        self.depth -= 1
+        if self.depth:
+            return
+        now = time.perf_counter()
+        self.count += 1
+        self.seconds += now - self._t_start
+        if self.quiet:
+            return
+        if self.tty:
+            self._write(f"{HEADER}: {self.count} done ({self.seconds:.0f} s)", final=False)
+        elif now - self._last_line >= 5.0:
+            self._last_line = now
+            self._write(
+                f"  {self.count} kernels compiled ({self.seconds:.0f} s), last {self._name}"
+            )
+
+    def finish(self) -> None:
+        """Close the report with a summary line (if anything was compiled since the last
+        call); later compilations start a new report."""
+        if self.count and not self.quiet:
+            self._write(
+                f"compiled {self.count} kernels in {self.seconds:.1f} s (cached from now on)"
+            )
+        self.count, self.seconds = 0, 0.0
+
+    def _write(self, text: str, final: bool = True) -> None:
+        if self.tty:
+            self.stream.write("\r" + text + "\033[K" + ("\n" if final else ""))
+            self._open = not final
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def __enter__(self) -> CompileNotice:
+        event.register("numba:compile", self)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        event.unregister("numba:compile", self)
+        self.finish()
+
+
+def _name(ev: Any) -> str:
+    d = ev.data.get("dispatcher") if isinstance(ev.data, dict) else None
+    f = getattr(d, "py_func", None)
+    return f"{f.__module__.rsplit('.', 1)[-1]}.{f.__name__}" if f is not None else "a kernel"
