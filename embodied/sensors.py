@@ -274,7 +274,10 @@ def sense_kernel(
     )
     if ms < 0 or md < 0:
         return ms, md
-    if model == _TABLE:
+    # ``wall_table`` and ``enki_m`` are None unless their model is used: numba prunes
+    # an ``is None`` branch on a None argument before typing it, so a run compiles only
+    # the IR model it uses (table_ir alone was about a fifth of this kernel's compile)
+    if wall_table is not None:
         table_ir(
             pos,
             heading,
@@ -313,7 +316,7 @@ def sense_kernel(
             ray_b,
             ir_raw,
         )
-        if model == _ENKI:
+        if enki_m is not None:
             enki_response(ir_dist, enki_depth, enki_m, enki_x0, enki_c, reach, enki_alpha, ir_raw)
     if ir_raw.shape[1]:
         apply_noise(ir_raw, ir_gain, ir_offset, ir_noise, ir_sd, ir_out)
@@ -475,7 +478,7 @@ class Sensors:
                 self.gap,
                 ir.contact_gap,
                 contact_out,
-                wt.values,
+                wt.values if self._model_code == _TABLE else None,
                 ct.values,
                 wt.d0,
                 wt.step,
@@ -486,7 +489,7 @@ class Sensors:
                 ir.ray_a,
                 ir.ray_b,
                 ir.enki_depth,
-                ir.enki_m,
+                ir.enki_m if self._model_code == _ENKI else None,
                 ir.enki_x0,
                 ir.enki_c,
                 self.enki_alpha,

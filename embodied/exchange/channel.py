@@ -126,7 +126,7 @@ def _near_pairs(
     20 to 100 robots each call's fixed cost was a fair part of the exchange step.
     Returns the pair count, or -1 - needed if ``pairs`` is too small.
     """
-    if own_grid:
+    if scratch is not None:  # None unless own_grid: numba then prunes this branch
         build_point_grid(pos, meta, start, items, scratch)
     n = neighbours_within(xy, meta, start, items, senders, radius, n_robots, pairs, dist, 0.0)
     if n > 0 and use_los:
@@ -165,8 +165,13 @@ def _capped_pairs(
 ):  # pragma: no cover
     """Stage 3 (only when a robot hears more than ``cap``): keep a random ``cap`` each."""
     _cap_per_receiver(out_pairs, m, counts, cap, priority, keep)
-    pairs[:m] = out_pairs[:m]
-    dist[:m] = out_dist[:m]
+    # element loops, not slice assignments: numba compiles a slice copy with its
+    # shape-mismatch error path (string formatting and all), about a quarter of this
+    # kernel's first-run compile time, for a copy that cannot mismatch
+    for p in range(m):
+        pairs[p, 0] = out_pairs[p, 0]
+        pairs[p, 1] = out_pairs[p, 1]
+        dist[p] = out_dist[p]
     return _compact(pairs, dist, m, keep, out_pairs, out_dist)
 
 
@@ -291,7 +296,7 @@ class Channel:
             self._items = np.zeros(n, dtype=np.int64)
             self._scratch = np.zeros(n, dtype=np.int64)
         else:
-            self._scratch = np.zeros(0, dtype=np.int64)
+            self._scratch = None  # (a None argument: the grid's kernel is not compiled)
 
     def compiled_args(self, listening: np.ndarray, pos: np.ndarray, heading: np.ndarray) -> tuple:
         """This step's arguments of :func:`deliver_compiled` after ``handle`` and
