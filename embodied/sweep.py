@@ -626,7 +626,9 @@ def sweep_main(argv: Sequence[str]) -> int:
 
     p = argparse.ArgumentParser(prog="embodied sweep", description=__doc__.split("\n\n")[0])
     p.add_argument("scenario")
-    p.add_argument("--seeds", type=int, default=5, help="replicates per condition")
+    p.add_argument(
+        "--seeds", type=int, help="replicates per condition (default: the file's seeds, else 5)"
+    )
     p.add_argument(
         "--grid",
         action="append",
@@ -645,7 +647,7 @@ def sweep_main(argv: Sequence[str]) -> int:
     )
     p.add_argument("--steps", type=int, help="run.steps of every run")
     p.add_argument("--robots", type=int, help="robots.count of every run")
-    p.add_argument("--sweep-seed", type=int, default=0, help="root of the runs' seeds")
+    p.add_argument("--sweep-seed", type=int, help="root of the runs' seeds (default 0)")
     p.add_argument("--out", type=Path, required=True, help="sweep folder")
     p.add_argument("--workers", type=int, help="local worker processes (default: cores)")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
@@ -654,20 +656,22 @@ def sweep_main(argv: Sequence[str]) -> int:
     p.add_argument("--quiet", action="store_true")
     a = p.parse_args(list(argv))
     try:
-        if a.seeds < 1:
+        if a.seeds is not None and a.seeds < 1:
             raise ConfigError("--seeds", a.seeds, "an integer >= 1")
         if a.workers is not None and a.workers < 1:
             raise ConfigError("--workers", a.workers, "an integer >= 1")
         sc = get_scenario(a.scenario)
         grid = _parse_grid(a.grid)
         fixed = parse_set(a.set)
-        seeds, sweep_seed = a.seeds, a.sweep_seed
-        if a.file:
+        seeds, sweep_seed = 5, 0
+        if a.file:  # the command line's --grid, --set, --seeds and --sweep-seed win
             file_grid, file_fixed, file_seeds, file_seed = read_sweep_file(a.file)
-            grid.update(file_grid)
-            fixed.update(file_fixed)
+            grid = {**file_grid, **grid}
+            fixed = {**file_fixed, **fixed}
             seeds = file_seeds if file_seeds is not None else seeds
             sweep_seed = file_seed if file_seed is not None else sweep_seed
+        seeds = a.seeds if a.seeds is not None else seeds
+        sweep_seed = a.sweep_seed if a.sweep_seed is not None else sweep_seed
         if a.steps is not None:
             fixed["run.steps"] = a.steps
         if a.robots is not None:
