@@ -193,7 +193,7 @@ def _extract(data: bytes, folder: Path) -> None:
                 raise ValueError(f"unsafe member {m.name!r} in a run archive")
         if hasattr(tarfile, "data_filter"):
             tar.extractall(folder, members=members, filter="data")
-        else:  # pragma: no cover (Python < 3.11.4; the members were checked above)
+        else:  # Python < 3.11.4: the members were checked above
             tar.extractall(folder, members=members)
 
 
@@ -599,7 +599,10 @@ def read_sweep_file(
         [set]
         run.steps = 20000
     """
-    doc = load_toml(path)
+    try:
+        doc = load_toml(path)
+    except ConfigError as exc:
+        raise ConfigError("--file", exc.value, exc.allowed) from None
     unknown = sorted(set(doc) - {"seeds", "sweep_seed", "grid", "set"})
     if unknown:
         raise ConfigError(

@@ -1,0 +1,307 @@
+"""A new user's first hour (issue 19): each test would have caught one of the problems."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import shutil
+import socket
+import subprocess
+import sys
+import tarfile
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+import pytest
+
+from embodied.compilenotice import HEADER, CompileNotice
+from embodied.progress import Progress
+from embodied.scenario import get_scenario
+from embodied.snapshots import load_genomes
+from embodied.sweep import _extract, read_sweep_file, sweep_main
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+def _py(code: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-c", code, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+# a module missing: the import system refuses it, as on a machine without it
+WITHOUT = "import sys; sys.modules[{name!r}] = None; sys.argv[0] = 'embodied'; "
+
+
+def _cli_without(module: str, *args: str) -> subprocess.CompletedProcess:
+    code = WITHOUT.format(name=module) + "from embodied.cli import main; sys.exit(main())"
+    return _py(code, *args)
+
+
+# ------------------------------------------------------------------ sweep (items 3, 6, 9)
+
+
+def test_ray_backend_without_ray_says_how_to_install_and_writes_nothing(tmp_path):
+    out = tmp_path / "s"
+    r = _cli_without("ray", "sweep", "phototaxis", "--backend", "ray", "--out", str(out))
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert "needs Ray, which is not installed" in r.stderr and "[ray]" in r.stderr
+    assert not out.exists()  # no sweep.json left behind
+
+
+def test_run_archives_unpack_on_every_python_and_refuse_escapes(tmp_path):
+    # Python 3.11.0 to 3.11.3 have no extractall(filter=...): the Ray backend used it
+    src = tmp_path / "src"
+    (src / "sub").mkdir(parents=True)
+    (src / "sub" / "a.txt").write_text("x")
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w") as tar:
+        tar.add(src, arcname=".")
+    _extract(buf.getvalue(), tmp_path / "dst")
+    assert (tmp_path / "dst" / "sub" / "a.txt").read_text() == "x"
+    for name, kind in (("../evil.txt", tarfile.REGTYPE), ("link", tarfile.SYMTYPE)):
+        bad = io.BytesIO()
+        with tarfile.open(fileobj=bad, mode="w") as tar:
+            info = tarfile.TarInfo(name)
+            info.type = kind
+            info.linkname = "/etc/passwd"
+            tar.addfile(info, io.BytesIO(b""))
+        with pytest.raises(ValueError, match="unsafe member"):
+            _extract(bad.getvalue(), tmp_path / "dst2")
+    assert not (tmp_path / "evil.txt").exists()
+    # the route of a Python without extraction filters (3.11.0 to 3.11.3)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.delattr(tarfile, "data_filter")
+        _extract(buf.getvalue(), tmp_path / "dst3")
+    assert (tmp_path / "dst3" / "sub" / "a.txt").read_text() == "x"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_sweep_on_a_ray_cluster_through_a_ray_client_address(tmp_path):
+    pytest.importorskip("ray", reason="Ray is not installed (pip install -e '.[ray]')")
+    pytest.importorskip("grpc", reason="Ray's client is not installed (pip install 'ray[client]')")
+    ray_cli = shutil.which("ray", path=str(BIN))
+    if ray_cli is None:
+        pytest.skip(f"the ray command is not installed beside {sys.executable}")
+    gcs, client = _free_port(), _free_port()
+    tmp = Path("/tmp") / f"ray-i19-{gcs}"  # Ray's socket paths must stay short
+    start = [
+        ray_cli, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={gcs}",
+        f"--ray-client-server-port={client}", "--num-cpus=2", "--include-dashboard=false",
+        f"--temp-dir={tmp}", "--disable-usage-stats",
+    ]  # fmt: skip
+    r = subprocess.run(start, capture_output=True, text=True, timeout=300, check=False)
+    try:
+        assert r.returncode == 0, r.stderr[-2000:]
+        out = tmp_path / "s"
+        cmd = [
+            str(BIN / "embodied"), "sweep", "phototaxis", "--seeds", "2",
+            "--grid", "exchange.protocol=pgta,none", "--steps", "200", "--robots", "6",
+            "--backend", "ray", "--address", f"ray://127.0.0.1:{client}", "--out", str(out),
+        ]  # fmt: skip
+        s = subprocess.run(cmd, capture_output=True, text=True, timeout=900, check=False)
+        assert s.returncode == 0, s.stderr[-3000:]
+        rows = list(csv.DictReader(open(out / "results.csv")))
+        assert len(rows) == 4 and all(x["status"] == "completed" for x in rows)
+        local = tmp_path / "local"
+        cmd_local = [c for c in cmd if not c.startswith(("ray", "--backend", "--address"))]
+        cmd_local[cmd_local.index(str(out))] = str(local)
+        subprocess.run(cmd_local, capture_output=True, timeout=900, check=True)
+        a = list(csv.DictReader(open(local / "results.csv")))
+        for x, y in zip(rows, a, strict=True):
+            x.pop("wall_time_s"), y.pop("wall_time_s")
+            assert x == y  # the same numbers as local workers
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], capture_output=True, timeout=120, check=False)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def test_ray_address_that_nobody_answers_is_one_line(tmp_path):
+    pytest.importorskip("ray", reason="Ray is not installed (pip install -e '.[ray]')")
+    pytest.importorskip("grpc", reason="Ray's client is not installed (pip install 'ray[client]')")
+    out = tmp_path / "s"
+    r = subprocess.run(
+        [str(BIN / "embodied"), "sweep", "phototaxis", "--backend", "ray", "--address",
+         f"ray://127.0.0.1:{_free_port()}", "--out", str(out)],
+        capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "error: --address = 'ray://127.0.0.1:" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_sweep_file_takes_dotted_keys_and_nested_tables(tmp_path):
+    f = tmp_path / "sweep.toml"
+    f.write_text(
+        "seeds = 2\nsweep_seed = 4\n[grid]\nexchange.rate = [0.1, 0.5]\n"
+        '"exchange.protocol" = ["pgta", "none"]\n'
+        '[grid.controller]\ninputs = [["ir"], ["ir", "light"]]\n'
+        "[set.run]\nsteps = 30\n[set]\nrobots.count = 6\n"
+    )
+    grid, fixed, seeds, seed = read_sweep_file(f)
+    assert grid == {
+        "exchange.rate": [0.1, 0.5],
+        "exchange.protocol": ["pgta", "none"],
+        "controller.inputs": [["ir"], ["ir", "light"]],
+    }
+    assert fixed == {"run.steps": 30, "robots.count": 6} and (seeds, seed) == (2, 4)
+    f.write_text("[grid]\nexchange.rate = 0.1\n")
+    with pytest.raises(Exception, match="grid.exchange.rate = 0.1: a non-empty list"):
+        read_sweep_file(f)
+    f.write_text("seed = 3\n")
+    with pytest.raises(Exception, match="not a sweep file key"):
+        read_sweep_file(f)
+    # end to end, the command line winning over the file
+    f.write_text(
+        "seeds = 3\n[grid]\nexchange.protocol = ['pgta', 'none']\n[set]\nrun.steps = 5000\n"
+    )
+    out = tmp_path / "s"
+    args = ["phototaxis", "--file", str(f), "--seeds", "1", "--steps", "30", "--robots", "6"]
+    assert sweep_main([*args, "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [r["param:exchange.protocol"] for r in rows] == ["pgta", "none"]
+    assert {r["steps"] for r in rows} == {"30"}
+
+
+def test_without_matplotlib_sweeps_and_validate_say_so_and_write_no_png(tmp_path):
+    out = tmp_path / "s"
+    r = _cli_without(
+        "matplotlib", "sweep", "phototaxis", "--seeds", "1", "--steps", "40", "--robots", "8",
+        "--workers", "1", "--out", str(out),
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "plots: none written: matplotlib is not installed" in r.stdout
+    assert not list(out.glob("*.png"))
+    run = out / "runs" / "c000-r000"
+    r = _cli_without(
+        "matplotlib", "validate", str(run), "--trials", "1", "--steps", "10", "--no-baseline",
+        "--out", str(tmp_path / "v"),
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "validation.png: none written: matplotlib is not installed" in r.stdout
+    assert "validation.png" not in r.stdout.split("written: ")[1].splitlines()[0]
+    assert not (tmp_path / "v" / "validation.png").exists()
+
+
+# ------------------------------------------------------------------ validate (items 4, 10)
+
+
+def test_validate_table_model_from_a_clone_without_table_and_bad_noise(tmp_path):
+    sc = get_scenario("phototaxis")
+    from embodied.runner import RunOptions, run_scenario
+
+    run = tmp_path / "run"
+    cfg = sc.config({"robots.count": 6, "run.steps": 40})
+    run_scenario(sc, cfg, RunOptions(out=run, no_rrd=True, quiet=True))
+    emb = str(BIN / "embodied")
+    r = subprocess.run(
+        [emb, "validate", str(run), "--ir-model", "table", "--trials", "1", "--steps", "10",
+         "--no-baseline", "--out", str(tmp_path / "v")],
+        capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    conds = {row["condition"] for row in csv.DictReader(open(tmp_path / "v" / "summary.csv"))}
+    assert conds == {"noise x1", "IR table"}
+    for opt, bad in (("--noise", "abc"), ("--noise", "-1"), ("--robots", "x"), ("--robots", "0")):
+        r = subprocess.run(
+            [emb, "validate", str(run), opt, bad], capture_output=True, text=True, timeout=300,
+            check=False,
+        )  # fmt: skip
+        assert r.returncode == 2
+        assert r.stderr.startswith(f"error: {opt} = '{bad}': "), r.stderr
+
+
+# ------------------------------------------------------------------ small things (item 10)
+
+
+def test_list_config_into_a_closed_pipe_ends_quietly():
+    emb = str(BIN / "embodied")
+    for cmd in (f"{emb} run wandering --list-config | head -1",
+                f"{sys.executable} scenarios/phototaxis.py --list-config | head -1"):  # fmt: skip
+        r = subprocess.run(
+            ["bash", "-o", "pipefail", "-c", cmd], cwd=ROOT, capture_output=True, text=True,
+            timeout=300, check=False,
+        )  # fmt: skip
+        assert r.stdout.startswith("key"), r.stdout
+        assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr, r.stderr
+        assert r.returncode == 0
+
+
+def test_no_eta_until_a_rate_is_known():
+    stream = io.StringIO()
+    sc = get_scenario("straight_line")
+    world = sc.world(sc.config({"robots.count": 2}))
+    prog = Progress(30_000, "x", stream=stream)
+    prog.on_start(world)
+    world.step()
+    prog.on_step(world)  # the first step (start-up and compiling) is not timed
+    first = stream.getvalue().splitlines()[0]
+    assert "ETA     ?" in first and "? steps/s" in first, first
+    prog._rate_t0 -= 1.0  # a second after the first step, 100 steps later
+    for _ in range(100):
+        world.step()
+    line = prog._line(world, prog._rate_t0 + 1.0)
+    assert "100 steps/s" in line and "ETA   299s" in line, line
+
+
+def test_user_facing_text_says_textbook_chapter_not_the_seed():
+    r = subprocess.run([str(BIN / "embodied"), "list"], capture_output=True, text=True, check=True)
+    assert "the seed" not in r.stdout and "textbook" in r.stdout
+    text = (ROOT / "embodied" / "standalone.py").read_text()  # copied as controller.py
+    assert "the seed" not in text and "textbook chapter" in text
+    for path in ("embodied/validate.py", "scenarios/cleaning.py", "docs/scenarios.md"):
+        assert "the seed'" not in (ROOT / path).read_text(), path
+
+
+def test_compile_notice_reports_a_compilation_and_nothing_when_cached():
+    @nb.njit(cache=False)
+    def fresh(x):  # a kernel nobody compiled before
+        return x * 2.0 + 1.0
+
+    stream = io.StringIO()
+    with CompileNotice(stream=stream) as notice:
+        fresh(np.ones(3))
+        notice.finish()
+        fresh(np.ones(4))  # compiled already: silent
+    text = stream.getvalue()
+    assert text.startswith(HEADER) and "once per machine" in HEADER
+    assert text.count("compiled 1 kernels in") == 1 and text.count(HEADER) == 1, text
+    stream = io.StringIO()
+    with CompileNotice(stream=stream, quiet=True):
+        nb.njit(lambda x: x + 3)(1.0)
+    assert stream.getvalue() == ""
+
+
+# ------------------------------------------------------------------ README example (item 8)
+
+
+def test_readme_survival_key_changes_the_run(tmp_path):
+    # mutation.sigma is PGTA's; mEDEA mutates with exchange.medea.sigma_init (the README)
+    from embodied.runner import RunOptions, run_scenario
+
+    sc = get_scenario("survival")
+    finals = {}
+    for key, value in (("exchange.medea.sigma_init", 0.05), ("exchange.medea.sigma_init", 0.1)):
+        over = {"robots.count": 8, "run.steps": 120, "exchange.medea.lifetime": 40, key: value}
+        out = tmp_path / f"{key}-{value}"
+        run_scenario(sc, sc.config(over), RunOptions(out=out, no_rrd=True, quiet=True))
+        finals[(key, value)] = load_genomes(out)["genomes"][-1]
+        assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+    a = finals[("exchange.medea.sigma_init", 0.05)]
+    b = finals[("exchange.medea.sigma_init", 0.1)]
+    assert not np.array_equal(a, b)  # the README's key has an effect
