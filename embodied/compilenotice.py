@@ -41,10 +41,15 @@ class CompileNotice(event.Listener):
         self._t_start = 0.0
         self._last_line = 0.0
         self._open = False  # a tty line is being updated
+        self._late = False  # the report is closed: later kernels get a line each
+        self._name = ""
 
     # numba's listener interface: every compilation, nested ones included
     def on_start(self, ev: Any) -> None:
-        if self.depth == 0:
+        if self.depth == 0 and self._late:
+            self._t_start = time.perf_counter()
+            self._name = _name(ev)
+        elif self.depth == 0:
             self._t_start = time.perf_counter()
             if self.count == 0 and not self.quiet:
                 self._write(f"{HEADER} ...", final=False)
@@ -58,6 +63,10 @@ class CompileNotice(event.Listener):
         if self.depth:
             return
         now = time.perf_counter()
+        if self._late:  # after the report: one line per kernel, e.g. the CSV formatter
+            if not self.quiet:
+                self._write(f"{HEADER}: {self._name} in {now - self._t_start:.1f} s")
+            return
         self.count += 1
         self.seconds += now - self._t_start
         if self.quiet:
@@ -71,12 +80,14 @@ class CompileNotice(event.Listener):
             )
 
     def finish(self) -> None:
-        """Close the report with a summary line (if anything was compiled since the last
-        call); later compilations start a new report."""
+        """Close the report with a summary line (if anything was compiled); a kernel
+        compiled later gets a line of its own."""
         if self.count and not self.quiet:
             self._write(
                 f"compiled {self.count} kernels in {self.seconds:.1f} s (cached from now on)"
             )
+        if self.count:
+            self._late = True
         self.count, self.seconds = 0, 0.0
 
     def _write(self, text: str, final: bool = True) -> None:

@@ -46,8 +46,11 @@ class Progress:
         t = world.step_index
         if self._rate_t0 is None:
             # the rate is timed from the end of the first step: that step carries the
-            # start-up (and, on a new machine, most of numba's compiling)
+            # start-up (and, on a new machine, most of numba's compiling); nothing is
+            # known yet to show
             self._rate_t0, self._rate_s0 = now, t
+            self._last = now
+            return
         if self.tty:
             if now - self._last >= 0.2 or t >= self.total:
                 self._last = now

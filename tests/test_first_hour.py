@@ -250,10 +250,12 @@ def test_no_eta_until_a_rate_is_known():
     prog.on_start(world)
     world.step()
     prog.on_step(world)  # the first step (start-up and compiling) is not timed
-    first = stream.getvalue().splitlines()[0]
+    assert stream.getvalue() == ""
+    world.step()
+    first = prog._line(world, prog._rate_t0 + 0.1)  # too soon for a rate
     assert "ETA     ?" in first and "? steps/s" in first, first
     prog._rate_t0 -= 1.0  # a second after the first step, 100 steps later
-    for _ in range(100):
+    for _ in range(99):
         world.step()
     line = prog._line(world, prog._rate_t0 + 1.0)
     assert "100 steps/s" in line and "ETA   299s" in line, line
@@ -281,6 +283,13 @@ def test_compile_notice_reports_a_compilation_and_nothing_when_cached():
     text = stream.getvalue()
     assert text.startswith(HEADER) and "once per machine" in HEADER
     assert text.count("compiled 1 kernels in") == 1 and text.count(HEADER) == 1, text
+    stream = io.StringIO()
+    with CompileNotice(stream=stream) as notice:
+        fresh(np.ones((2, 2)))  # a new signature: a compilation
+        notice.finish()
+        fresh(np.ones((2, 2, 2)))  # after the report: a line of its own
+    lines = stream.getvalue().splitlines()
+    assert lines[-1].startswith(f"{HEADER}: test_first_hour.fresh in "), lines
     stream = io.StringIO()
     with CompileNotice(stream=stream, quiet=True):
         nb.njit(lambda x: x + 3)(1.0)
