@@ -3,8 +3,8 @@
 Takes the final populations of the first five PGTA phototaxis runs of
 ``docs/make_results.py`` (replicates 0 to 4, not chosen by how well they did; the script
 runs them if they are missing) and validates each with ``embodied validate``: sensor and
-motor noise x0, x1, x2, the IR lookup table measured on a real Khepera (read from
-``../shared/data/khepera-ir/``; that condition is left out when the data is absent), and
+motor noise x0, x1, x2, the IR lookup table measured on a real Khepera (the wall table shipped in
+``embodied/data/khepera-ir/``, for walls and round objects alike), and
 a lone robot; each over 5 trials of 3,000 steps, beside the Braitenberg baseline.
 
     python docs/make_reality_gap.py            # about 5 minutes on 2 cores
@@ -24,7 +24,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-TABLE = ROOT.parent / "shared" / "data" / "khepera-ir" / "khepera-wall.sample"
+TABLE = ROOT / "embodied" / "data" / "khepera-ir" / "khepera-wall.sample"
 SCORE = "external_near_fraction"
 
 
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         "```",
         "embodied validate sweeps/results/phototaxis/pgta/runs/c000-r000 --trials 5 \\",
         "    --noise 0,1,2 --ir-model table \\",
-        "    --table ../shared/data/khepera-ir/khepera-wall.sample --robots 1",
+        "    --table embodied/data/khepera-ir/khepera-wall.sample --robots 1",
         "```",
         "",
         "![validation](figures/reality-gap.png)",
