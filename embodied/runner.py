@@ -49,6 +49,7 @@ from typing import Any
 from embodied import resume
 from embodied.check import state_hash
 from embodied.checkpoint import CheckpointError, save_checkpoint
+from embodied.compilenotice import CompileNotice
 from embodied.config import Config, ConfigError
 from embodied.progress import Progress
 from embodied.record import Recorder, RunFolder
@@ -152,15 +153,23 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
     of the final checkpoint and summary is written: a signal stops the run at the end
     of the current step (or, during the final flush, is noted and the flush finishes).
 
+    On a machine whose numba cache lacks the kernels, what is being compiled is reported
+    on stderr while it happens (:class:`~embodied.compilenotice.CompileNotice`).
+
     Raises:
         ConfigError: bad input, before anything is written (the CLI exits 2).
     """
+    with CompileNotice(quiet=opts.quiet) as notice:
+        return _run(scenario, cfg, opts, notice)
+
+
+def _run(scenario: Scenario, cfg: Config, opts: RunOptions, notice: CompileNotice) -> RunResult:
     out = opts.out or default_out(scenario.name, cfg.run.seed)
     stop = _Stop()
     with _signals(stop):
         folder = RunFolder(out, resume=opts.resume, force=opts.force and not opts.resume)
         try:
-            result, logger = _run_locked(scenario, cfg, opts, folder, stop)
+            result, logger = _run_locked(scenario, cfg, opts, folder, stop, notice)
         except ConfigError:
             folder.discard_if_unused()  # refused before work: leave no empty folder behind
             raise
@@ -172,7 +181,12 @@ def run_scenario(scenario: Scenario, cfg: Config, opts: RunOptions) -> RunResult
 
 
 def _run_locked(
-    scenario: Scenario, cfg: Config, opts: RunOptions, folder: RunFolder, stop: _Stop
+    scenario: Scenario,
+    cfg: Config,
+    opts: RunOptions,
+    folder: RunFolder,
+    stop: _Stop,
+    notice: CompileNotice,
 ) -> tuple[RunResult, Any]:
     """The run, in a folder this process has locked: (result, rerun logger or None)."""
     doc = _read_config_doc(folder) if opts.resume else {}
@@ -241,9 +255,12 @@ def _run_locked(
             obs.on_start(world)
         if payload is None:  # resumable from the first step on
             _checkpoint(world, recorder, folder, sync, ident)
+        first = world.step_index + 1
         while world.step_index < steps and stop.signum is None:
             world.step()
             t = world.step_index
+            if t == first:
+                notice.finish()  # the first step compiles most kernels
             if t % cfg.run.resync_every == 0:
                 sync = _resync(world)
             if every and t % every == 0 and t < steps:

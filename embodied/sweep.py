@@ -48,6 +48,11 @@ from embodied.record import write_table
 
 __all__ = ["Plan", "make_plan", "report", "report_main", "run_sweep", "sweep_main"]
 
+NO_MATPLOTLIB = (
+    "plots: none written: matplotlib is not installed "
+    "(pip install matplotlib, or the [plots] extra: pip install -e '.[plots]')"
+)
+
 # two-sided 97.5 % quantiles of Student's t for 1..30 degrees of freedom (then ~normal)
 _T975 = [
     12.706,
@@ -177,6 +182,24 @@ def _execute(scenario_ref: Any, overrides: dict[str, Any], out: str, resume: boo
         }
 
 
+def _extract(data: bytes, folder: Path) -> None:
+    """Unpack a run folder's tar archive into ``folder``, refusing any member that is not
+    a plain file or folder inside it. ``extractall(filter="data")`` does this from Python
+    3.11.4 (and 3.12) on; 3.11.0 to 3.11.3 lack the ``filter`` argument, so the check is
+    made here on every version."""
+    root = folder.resolve()
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        members = tar.getmembers()
+        for m in members:
+            target = (root / m.name).resolve()
+            if not (m.isfile() or m.isdir()) or (target != root and root not in target.parents):
+                raise ValueError(f"unsafe member {m.name!r} in a run archive")
+        if hasattr(tarfile, "data_filter"):
+            tar.extractall(folder, members=members, filter="data")
+        else:  # Python < 3.11.4: the members were checked above
+            tar.extractall(folder, members=members)
+
+
 def _execute_packed(scenario_ref: Any, overrides: dict[str, Any], packed: bytes | None) -> dict:
     """Ray worker: run in a temporary folder, send the folder back as a tar archive."""
     tmp = Path(tempfile.mkdtemp(prefix="embodied-ray-"))
@@ -184,8 +207,7 @@ def _execute_packed(scenario_ref: Any, overrides: dict[str, Any], packed: bytes 
     resume = packed is not None
     if packed:
         out.mkdir()
-        with tarfile.open(fileobj=io.BytesIO(packed)) as tar:
-            tar.extractall(out, filter="data")
+        _extract(packed, out)
     result = _execute(scenario_ref, overrides, str(out), resume)
     buf = io.BytesIO()
     with tarfile.open(fileobj=buf, mode="w") as tar:
@@ -231,6 +253,44 @@ class _Progress:
         sys.stderr.flush()
 
 
+def _connect_ray(address: str | None) -> Any:
+    """Import Ray and connect to ``address`` (a ``ray://host:10001`` client address, a
+    cluster's ``host:6379``, or None for a new local Ray); errors are one line."""
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError(
+            "--backend",
+            "ray",
+            "needs Ray, which is not installed; install it with "
+            "pip install -e '.[ray]' (from a clone) or pip install 'embodied[ray]'",
+        ) from None
+    if ray.is_initialized():
+        return ray
+    kwargs: dict[str, Any] = {"log_to_driver": False}
+    if address is None:
+        kwargs["include_dashboard"] = False
+    elif address.startswith("ray://"):
+        try:
+            import grpc  # noqa: F401  (Ray's client needs ray[client]'s grpcio)
+        except ImportError:
+            raise ConfigError(
+                "--address",
+                address,
+                "a ray:// address needs Ray's client: pip install 'ray[client]' "
+                "(the [ray] extra includes it)",
+            ) from None
+    try:
+        ray.init(address=address, **kwargs)
+    except Exception as exc:  # ConnectionError, ValueError, grpc errors: all one line
+        where = address or "a new local Ray"
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(
+            "--address", where, f"a reachable Ray cluster (connecting failed: {msg})"
+        ) from None
+    return ray
+
+
 def run_sweep(
     plan: Plan,
     out: Path,
@@ -251,6 +311,7 @@ def run_sweep(
 
     sc = scenario if scenario is not None else get_scenario(plan["scenario"])
     _validate(plan, sc)
+    ray = _connect_ray(address) if backend == "ray" else None  # before anything is written
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -258,7 +319,7 @@ def run_sweep(
             "--out", str(out), f"a folder that can be created ({exc.strerror})"
         ) from None
     with FolderLock(out):  # one sweep per folder; each run also locks its own folder
-        return _run_sweep_locked(plan, out, sc, scenario, workers, backend, address, force, quiet)
+        return _run_sweep_locked(plan, out, sc, scenario, workers, backend, ray, force, quiet)
 
 
 def _run_sweep_locked(
@@ -268,7 +329,7 @@ def _run_sweep_locked(
     scenario: Any,
     workers: int | None,
     backend: str,
-    address: str | None,
+    ray: Any,
     force: bool,
     quiet: bool,
 ) -> dict[str, Any]:
@@ -315,8 +376,7 @@ def _run_sweep_locked(
             if folder.exists():
                 shutil.rmtree(folder)
             folder.mkdir(parents=True)
-            with tarfile.open(fileobj=io.BytesIO(result["archive"])) as tar:
-                tar.extractall(folder, filter="data")
+            _extract(result["archive"], folder)
         if result["status"] == "completed":
             prog.done += 1
             failures.pop(run["index"], None)
@@ -329,14 +389,6 @@ def _run_sweep_locked(
         return True
 
     if backend == "ray":
-        try:
-            import ray
-        except ImportError:
-            raise ConfigError(
-                "--backend", "ray", "Ray installed: pip install 'embodied[ray]'"
-            ) from None
-        if not ray.is_initialized():
-            ray.init(address=address, log_to_driver=False, include_dashboard=False)
         remote = ray.remote(_execute_packed)
         prog.slots = max(1, int(ray.cluster_resources().get("CPU", 1)))
         pending = {submit(run, st): run for run, st in todo}
@@ -464,7 +516,11 @@ def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
         summary_rows.append(srow)
     write_table(out / "summary.csv", summary_rows)
     plotted = _plots(out, plan, series, metrics)
+    note = None
+    if plotted == [NO_MATPLOTLIB]:
+        plotted, note = [], NO_MATPLOTLIB
     return {
+        "plot_note": note,
         "runs": len(rows),
         "completed": sum(r["status"] == "completed" for r in rows),
         "failed": sum(r["status"] == "failed" for r in rows),
@@ -489,7 +545,7 @@ def _plots(
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return []
+        return [NO_MATPLOTLIB]
     first = next((m for runs in series.values() for m in runs if m), [])
     if not first:
         return []
@@ -535,12 +591,69 @@ def _parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
     return grid
 
 
+def _dotted(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested TOML tables and dotted keys to flat dotted keys: ``exchange.rate = [..]``
+    under ``[grid]``, ``[grid.exchange]`` with ``rate = [..]`` and ``"exchange.rate" =
+    [..]`` all give ``{"exchange.rate": [..]}``."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(_dotted(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def read_sweep_file(
+    path: str | Path,
+) -> tuple[dict[str, list[Any]], dict[str, Any], int | None, int | None]:
+    """Read a ``--file`` sweep: ``(grid, fixed keys, seeds, sweep_seed)``.
+
+    The file has an optional top-level ``seeds`` and ``sweep_seed`` (integers), a
+    ``[grid]`` table whose leaves are non-empty lists (every combination runs) and a
+    ``[set]`` table of keys fixed for every run; both tables take dotted keys or nested
+    tables, as ``--config`` does::
+
+        seeds = 10
+        [grid]
+        exchange.rate = [0.05, 0.1]
+        exchange.protocol = ["pgta", "none"]
+        [set]
+        run.steps = 20000
+    """
+    try:
+        doc = load_toml(path)
+    except ConfigError as exc:
+        raise ConfigError("--file", exc.value, exc.allowed) from None
+    unknown = sorted(set(doc) - {"seeds", "sweep_seed", "grid", "set"})
+    if unknown:
+        raise ConfigError(
+            unknown[0], doc[unknown[0]], "not a sweep file key (seeds, sweep_seed, [grid], [set])"
+        )
+    for name in ("grid", "set"):
+        if not isinstance(doc.get(name, {}), dict):
+            raise ConfigError(name, doc[name], f"a table ([{name}]) of configuration keys")
+    grid = _dotted(doc.get("grid", {}))
+    for k, v in grid.items():
+        if not isinstance(v, list) or not v:
+            raise ConfigError(f"grid.{k}", v, "a non-empty list of values")
+    counts: list[int | None] = []
+    for name, lo in (("seeds", 1), ("sweep_seed", 0)):
+        v = doc.get(name)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+            raise ConfigError(name, v, f"an integer >= {lo}")
+        counts.append(v)
+    return grid, _dotted(doc.get("set", {})), counts[0], counts[1]
+
+
 def sweep_main(argv: Sequence[str]) -> int:
     from embodied.scenario import get_scenario
 
     p = argparse.ArgumentParser(prog="embodied sweep", description=__doc__.split("\n\n")[0])
     p.add_argument("scenario")
-    p.add_argument("--seeds", type=int, default=5, help="replicates per condition")
+    p.add_argument(
+        "--seeds", type=int, help="replicates per condition (default: the file's seeds, else 5)"
+    )
     p.add_argument(
         "--grid",
         action="append",
@@ -551,14 +664,15 @@ def sweep_main(argv: Sequence[str]) -> int:
     p.add_argument(
         "--file",
         metavar="SWEEP.toml",
-        help="TOML with [grid] (lists), optional [set], seeds, sweep_seed",
+        help="TOML sweep file: [grid] of lists (dotted keys or nested tables), optional "
+        "[set] of fixed keys, seeds, sweep_seed (see README)",
     )
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="a key fixed for every run"
     )
     p.add_argument("--steps", type=int, help="run.steps of every run")
     p.add_argument("--robots", type=int, help="robots.count of every run")
-    p.add_argument("--sweep-seed", type=int, default=0, help="root of the runs' seeds")
+    p.add_argument("--sweep-seed", type=int, help="root of the runs' seeds (default 0)")
     p.add_argument("--out", type=Path, required=True, help="sweep folder")
     p.add_argument("--workers", type=int, help="local worker processes (default: cores)")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
@@ -567,23 +681,22 @@ def sweep_main(argv: Sequence[str]) -> int:
     p.add_argument("--quiet", action="store_true")
     a = p.parse_args(list(argv))
     try:
-        if a.seeds < 1:
+        if a.seeds is not None and a.seeds < 1:
             raise ConfigError("--seeds", a.seeds, "an integer >= 1")
         if a.workers is not None and a.workers < 1:
             raise ConfigError("--workers", a.workers, "an integer >= 1")
         sc = get_scenario(a.scenario)
         grid = _parse_grid(a.grid)
         fixed = parse_set(a.set)
-        seeds, sweep_seed = a.seeds, a.sweep_seed
-        if a.file:
-            doc = load_toml(a.file)
-            for k, v in doc.get("grid", {}).items():
-                if not isinstance(v, list) or not v:
-                    raise ConfigError(f"grid.{k}", v, "a non-empty list of values")
-                grid[k] = v
-            fixed.update(doc.get("set", {}))
-            seeds = int(doc.get("seeds", seeds))
-            sweep_seed = int(doc.get("sweep_seed", sweep_seed))
+        seeds, sweep_seed = 5, 0
+        if a.file:  # the command line's --grid, --set, --seeds and --sweep-seed win
+            file_grid, file_fixed, file_seeds, file_seed = read_sweep_file(a.file)
+            grid = {**file_grid, **grid}
+            fixed = {**file_fixed, **fixed}
+            seeds = file_seeds if file_seeds is not None else seeds
+            sweep_seed = file_seed if file_seed is not None else sweep_seed
+        seeds = a.seeds if a.seeds is not None else seeds
+        sweep_seed = a.sweep_seed if a.sweep_seed is not None else sweep_seed
         if a.steps is not None:
             fixed["run.steps"] = a.steps
         if a.robots is not None:
@@ -620,6 +733,10 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
             f"{m:.3f} [{lo:.3f}, {hi:.3f}] over {s['completed']} runs"
         )
     print(f"results: {out / 'results.csv'}, summary: {out / 'summary.csv'}")
+    if summary.get("plot_note"):
+        print(summary["plot_note"])
+    elif summary.get("plots"):
+        print("plots: " + ", ".join(str(out / p) for p in summary["plots"]))
 
 
 def report_main(argv: Sequence[str]) -> int:
