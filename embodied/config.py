@@ -267,7 +267,12 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class MedeaConfig:
-    lifetime: int = param(400, lo=1, doc="steps between genome replacements")
+    lifetime: int = param(400, lo=1, doc="steps between genome replacements (gEvaluationTime)")
+    clock: str = param(
+        "global",
+        choices=("global", "robot"),
+        doc="global: one generation clock for all (roborobo); robot: per-robot lifetimes",
+    )
     selection: str = param(
         "random",
         choices=("random", "first", "best", "proportional", "tournament"),
@@ -275,14 +280,22 @@ class MedeaConfig:
     )
     tournament_size: int = param(2, lo=1, doc="tournament selection size")
     store_capacity: int = param(32, lo=1, hi=4096, doc="genomes a robot can store")
-    sigma_init: float = param(0.1, lo=0.0, doc="initial mutation step")
+    sigma_init: float = param(0.1, lo=0.0, doc="mutation step, relative to the gene half-range")
     sigma_min: float = param(0.001, lo=0.0, doc="lower bound of the self-adaptive step")
     sigma_max: float = param(0.5, lo=0.0, doc="upper bound of the self-adaptive step")
     sigma_update: float = param(0.35, lo=0.0, hi=1.0, doc="sigma is multiplied by 1 +- this")
-    sigma_mutation_prob: float = param(1.0, lo=0.0, hi=1.0, doc="chance sigma changes")
-    stagger: bool = param(False, doc="random initial age instead of synchronised lifetimes")
+    sigma_mutation_prob: float = param(
+        0.0, lo=0.0, hi=1.0, doc="chance sigma changes (0: fixed sigma as in roborobo)"
+    )
+    bounds: str = param(
+        "reflect", choices=("reflect", "clip"), doc="keeping genes in bounds (roborobo reflects)"
+    )
+    death_clears_store: bool = param(
+        False, doc="a robot whose battery runs out loses its store (roborobo keeps it)"
+    )
+    stagger: bool = param(False, doc="clock = robot: random initial age instead of in step")
     revive_battery: bool = param(
-        True, doc="a robot revived by a received genome gets a battery at energy.initial"
+        True, doc="a robot revived after its battery ran out restarts at energy.initial"
     )
 
 
@@ -642,11 +655,15 @@ def check(cfg: Config) -> None:
     m = cfg.exchange.medea
     if m.sigma_min > m.sigma_max:
         raise ConfigError("exchange.medea.sigma_min", m.sigma_min, "<= exchange.medea.sigma_max")
-    if not m.sigma_min <= m.sigma_init <= m.sigma_max:
+    if m.sigma_mutation_prob > 0 and not m.sigma_min <= m.sigma_init <= m.sigma_max:
         raise ConfigError(
             "exchange.medea.sigma_init",
             m.sigma_init,
             f"within [sigma_min, sigma_max] = [{m.sigma_min:g}, {m.sigma_max:g}]",
+        )
+    if m.stagger and m.clock == "global":
+        raise ConfigError(
+            "exchange.medea.stagger", m.stagger, "false when exchange.medea.clock = global"
         )
     if cfg.robot.wheel_base > 2 * cfg.robot.radius + 1e-12:
         raise ConfigError(

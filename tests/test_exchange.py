@@ -392,52 +392,7 @@ def test_medea_lifetime_replacement_adopts_a_stored_genome():
     assert w.protocol.st_count.tolist() == [0, 0, 0]
 
 
-def test_medea_self_adaptive_sigma_stays_in_bounds():
-    w = _world(
-        np.column_stack([1 + 0.08 * np.arange(10), np.ones(10)]),
-        **MEDEA,
-        **{"exchange.medea.lifetime": 3},
-    )
-    _exchange(w, 60)
-    s = w.protocol.robot_sigma
-    assert np.all(s >= 0.001) and np.all(s <= 0.5)
-    assert len(set(np.round(s, 12))) > 1
-
-
-def test_medea_empty_store_makes_robot_inactive_and_listening_until_revived():
-    w = _world([[1, 1], [3, 3]], **MEDEA, **{"exchange.medea.lifetime": 5})
-    _exchange(w, 5)
-    assert w.active.tolist() == [False, False]  # nobody heard anybody
-    assert w.total_sent == 2 * 5 - 0  # they sent while active
-    # bring robot 1 next to 0 and make it active again: 0 hears it and revives
-    w.pos[1] = [1.1, 1.0]
-    w.scene.update(w.pos, w.obj_pos, w.obj_angle)
-    w.active[1] = True
-    _exchange(w, 1)
-    assert w.active[0]
-    _exchange(w, 3)
-    assert w.total_sent > 10
-
-
-def test_medea_battery_death_and_revival():
-    arena = Arena.rectangle(4, 4)
-    cfg = build_config(
-        {
-            "robots.count": 2,
-            **QUIET,
-            **MEDEA,
-            "energy.enabled": True,
-            "exchange.medea.lifetime": 1000,
-        }
-    )
-    w = World(cfg, arena, pos=np.array([[1, 1], [1.1, 1.0]]), heading=np.zeros(2))
-    w.battery[0] = 0.0
-    w.enabled[0] = False
-    _exchange(w, 1)
-    assert not w.active[0]  # died: genome store emptied, listening
-    _exchange(w, 1)
-    assert w.active[0] and w.enabled[0]
-    assert w.battery[0] == pytest.approx(cfg.energy.initial * cfg.energy.capacity)
+# the rules of clock, sigma, empty store and battery death are tested in test_medea.py
 
 
 @pytest.mark.parametrize("selection", ["first", "best", "proportional", "tournament"])

@@ -1,22 +1,44 @@
 """mEDEA, minimal environment-driven distributed evolution (Bredeche & Montanier, PPSN 2010).
 
-No task fitness. Every step each alive robot broadcasts its whole genome (with its
-mutation step sigma) to the robots in range. A receiver stores one copy per
-(sender, sender's birth step); repeated hearings of the same genome are ignored. A store
-holds ``exchange.medea.store_capacity`` genomes; beyond that, reservoir sampling keeps a
-uniform sample of everything offered, so "pick one at random" stays uniform.
+No task fitness. The rules below are those of roborobo3's ``TemplateMedea``, which runs the
+evolution engine of its ``TemplateEE`` controller (``TemplateEEController.cpp``; the
+energy rule is ``TemplateMedeaAgentObserver::stepPre``); each difference from them is an
+option whose default is the reference.
 
-At the end of a robot's lifetime (``exchange.medea.lifetime`` steps since its birth) it
-picks one genome from its own store (``selection``: random as in mEDEA, or first, best,
-proportional or tournament on the senders' reported performance), replaces its own
-genome by it, mutates it with the self-adaptive step (roborobo TemplateEE: with
-probability ``sigma_mutation_prob`` sigma is multiplied by 1 + u or 1 - u, u =
-``sigma_update``, kept in [sigma_min, sigma_max]; then every gene gets
-``sigma * N(0, 1)`` relative to its half-range), and empties its store. With an empty
-store it becomes inactive: it stops, stops sending and only listens; it revives as soon
-as it has stored a genome. With batteries, a robot whose battery runs out dies the same
-way (store emptied) and, when revived, gets a battery refilled to ``energy.initial``
-(``exchange.medea.revive_battery``), as in roborobo.
+1. **Broadcast** (``TemplateEEController::stepEvolution`` / ``broadcastGenome``): every
+   step except a generation boundary, each alive robot sends its whole genome (with its
+   mutation step sigma) to the listening robots in range. Robots that are inactive or
+   whose battery ran out are mute.
+2. **Store** (``receiveGenome``): a receiver stores one copy per (sender, sender's birth
+   step); repeated hearings of the same genome are ignored. A store holds
+   ``exchange.medea.store_capacity`` genomes (roborobo's map is unbounded); beyond that,
+   reservoir sampling keeps a uniform sample of everything offered, so "pick one at
+   random" stays uniform.
+3. **One generation clock** (``stepEvolution``: ``iterations % gEvaluationTime == 0``):
+   every ``exchange.medea.lifetime`` steps, all robots at once reach a boundary. Option
+   ``clock = robot``: each robot counts its own lifetime from its birth instead, and an
+   inactive robot revives as soon as it has stored a genome (this project's earlier rule).
+4. **Adoption** (``loadNewGenome``, ``selectRandomGenome``, ``clearReservoir``): at a
+   boundary, every robot with a non-empty store, active or not, replaces its genome by one
+   picked from its store (``selection = random``: uniformly; first, best, proportional
+   and tournament on the senders' reported performance are options), mutates it and
+   empties the store.
+5. **Mutation** (``performVariation`` / ``mutateGaussian``, ``gMutationOperator``): every
+   gene gets ``sigma * N(0, 1)`` relative to its half-range (for roborobo's genes in
+   [-1, 1] that is its absolute sigma, 0.1 by default), reflected at the bounds
+   (``exchange.medea.bounds``; roborobo's "bouncing"). Sigma is fixed at ``sigma_init``;
+   the self-adaptive step of the PPSN 2010 paper (``mutateSigmaValue``: with probability
+   ``sigma_mutation_prob`` sigma is multiplied by 1 + u or 1 - u, u = ``sigma_update``,
+   kept in [sigma_min, sigma_max]) is an option, off (probability 0) by default.
+6. **Empty store** (``loadNewGenome``, ``setAlive(false)``): a robot that reaches a
+   boundary with an empty store becomes inactive: it stands still and does not send, but
+   it listens; at the next boundary with a non-empty store it adopts (rule 4).
+7. **Energy** (``TemplateMedeaAgentObserver::stepPre``; ``gEnergyRefill``): a robot whose
+   battery runs out stops and goes mute, but keeps its store and keeps listening (option
+   ``death_clears_store``: it loses the store). It stays so even if charged meanwhile;
+   at the next boundary with a non-empty store it adopts a genome and restarts with its
+   battery at ``energy.initial`` (``revive_battery``). A robot that is alive at a
+   boundary keeps its battery level.
 """
 
 from __future__ import annotations
@@ -214,7 +236,7 @@ def replace_genomes(
 
 
 class Medea(Protocol):
-    """mEDEA; see the module docstring."""
+    """mEDEA; see the module docstring for the rules and their reference."""
 
     name = "medea"
 
@@ -224,6 +246,8 @@ class Medea(Protocol):
         n, g = world.genome.shape
         k = m.store_capacity
         self.mode = SELECTIONS[m.selection]
+        self.reflect = m.bounds == "reflect"
+        self.global_clock = m.clock == "global"
         self.st_genome = np.zeros((n, k, g))
         self.st_founder = np.zeros((n, k, g), dtype=np.int32)
         self.st_sender = np.zeros((n, k), dtype=np.int64)
@@ -234,22 +258,35 @@ class Medea(Protocol):
         self.st_seen = np.zeros(n, dtype=np.int64)
         self.robot_sigma = np.full(n, m.sigma_init)
         self.birth = np.zeros(n, dtype=np.int64)
+        self.dead = np.zeros(n, dtype=bool)  # battery ran out since the last adoption
         if m.stagger:
             self.age = world.streams["exchange"].integers(0, m.lifetime, size=n).astype(np.int64)
         else:
             self.age = np.zeros(n, dtype=np.int64)
 
     def listening(self, world: World) -> np.ndarray:
+        """Inactive and battery-dead robots listen too (rules 6 and 7)."""
         base = super().listening(world)
         return base | ~world.active
+
+    def boundary(self, world: World) -> bool:
+        """Whether this step ends a generation on the global clock (rule 3)."""
+        return self.global_clock and (world.step_index + 1) % self.cfg.medea.lifetime == 0
 
     def step(self, world: World) -> None:
         m = self.cfg.medea
         rng = world.streams["exchange"]
+        at_boundary = self.boundary(world)
         alive = world.alive
-        np.copyto(world.sent, alive)
-        senders = np.flatnonzero(alive)
-        h = self.channel.deliver(senders, self.listening(world), world.pos, world.heading, rng)
+        if at_boundary:  # rule 1: nobody sends on the step that ends a generation
+            world.sent[...] = 0
+            senders = np.zeros(0, dtype=np.int64)
+        else:
+            np.copyto(world.sent, alive)
+            senders = np.flatnonzero(alive)
+        h = 0
+        if senders.size:
+            h = self.channel.deliver(senders, self.listening(world), world.pos, world.heading, rng)
         stored = 0
         if h:
             u = rng.random(h)
@@ -283,66 +320,82 @@ class Medea(Protocol):
         world.count_step(senders.size, h, stored)
 
         active = world.active
-        dead = active & ~world.enabled if world.cfg.energy.enabled else None
-        if dead is not None and dead.any():
-            active[dead] = False
-            self.st_count[dead] = 0
-            self.st_seen[dead] = 0
-        self.age[active] += 1
-        due = active & (self.age >= m.lifetime)
+        if world.cfg.energy.enabled:  # rule 7: an empty battery stops the robot
+            died = active & ~world.enabled
+            if died.any():
+                active[died] = False
+                self.dead[died] = True
+                if m.death_clears_store:
+                    self.st_count[died] = 0
+                    self.st_seen[died] = 0
         has = self.st_count > 0
-        revive = ~active & has
-        adopt = np.flatnonzero((due & has) | revive)
-        lost = due & ~has
+        if self.global_clock:
+            if not at_boundary:
+                return
+            adopt = np.flatnonzero(has)  # rule 4, active or not
+            lost = active & ~has  # rule 6
+        else:
+            self.age[active] += 1
+            due = active & (self.age >= m.lifetime)
+            adopt = np.flatnonzero((due & has) | (~active & has))
+            lost = due & ~has
         if lost.any():
             active[lost] = False
             self.age[lost] = 0
         if adopt.size:
-            r = adopt.size
-            n_genes = world.genome.shape[1]
-            mrng = world.streams["mutation"]
-            u_sel = rng.random(r)
-            u_tour = rng.random(r * m.tournament_size) if self.mode == 4 else u_sel
-            u_sig = mrng.random(2 * r)
-            normals = mrng.standard_normal(r * n_genes)
-            replace_genomes(
-                adopt,
-                self.mode,
-                m.tournament_size,
-                u_sel,
-                u_tour,
-                u_sig,
-                normals,
-                self.st_genome,
-                self.st_founder,
-                self.st_sender,
-                self.st_sigma,
-                self.st_perf,
-                self.st_count,
-                self.st_seen,
-                world.genome,
-                self.robot_sigma,
-                world.lower,
-                world.upper,
-                self.reflect,
-                m.sigma_mutation_prob,
-                m.sigma_update,
-                m.sigma_min,
-                m.sigma_max,
-                world.gene_source,
-                world.gene_time,
-                world.gene_founder,
-                self.birth,
-                self.age,
-                world.step_index,
-            )
-            revived = adopt[~active[adopt]]
-            active[adopt] = True
-            if revived.size and world.cfg.energy.enabled and m.revive_battery:
-                world.refill(revived)
-            mask = np.zeros(world.n, dtype=bool)
-            mask[adopt] = True
-            world.reset_robots(mask)
+            self._adopt(world, adopt)
+
+    def _adopt(self, world: World, adopt: np.ndarray) -> None:
+        """Robots ``adopt`` take a mutated genome from their own store (rules 4, 5, 7)."""
+        m = self.cfg.medea
+        rng = world.streams["exchange"]
+        r = adopt.size
+        n_genes = world.genome.shape[1]
+        mrng = world.streams["mutation"]
+        u_sel = rng.random(r)
+        u_tour = rng.random(r * m.tournament_size) if self.mode == 4 else u_sel
+        u_sig = mrng.random(2 * r)
+        normals = mrng.standard_normal(r * n_genes)
+        replace_genomes(
+            adopt,
+            self.mode,
+            m.tournament_size,
+            u_sel,
+            u_tour,
+            u_sig,
+            normals,
+            self.st_genome,
+            self.st_founder,
+            self.st_sender,
+            self.st_sigma,
+            self.st_perf,
+            self.st_count,
+            self.st_seen,
+            world.genome,
+            self.robot_sigma,
+            world.lower,
+            world.upper,
+            self.reflect,
+            m.sigma_mutation_prob,
+            m.sigma_update,
+            m.sigma_min,
+            m.sigma_max,
+            world.gene_source,
+            world.gene_time,
+            world.gene_founder,
+            self.birth,
+            self.age,
+            world.step_index,
+        )
+        active = world.active
+        dead = adopt[self.dead[adopt]]
+        active[adopt] = True
+        self.dead[adopt] = False
+        if dead.size and world.cfg.energy.enabled and m.revive_battery:
+            world.refill(dead)
+        mask = np.zeros(world.n, dtype=bool)
+        mask[adopt] = True
+        world.reset_robots(mask)
 
     def state_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k).copy() for k in self._STATE}
@@ -363,4 +416,5 @@ class Medea(Protocol):
         "robot_sigma",
         "birth",
         "age",
+        "dead",
     )
