@@ -219,10 +219,18 @@ class GroundConfig:
 
 
 @dataclass(frozen=True)
+class StationSensorConfig:
+    range: float = param(
+        1.0, unit="m", lo=0.0, lo_open=True, doc="station sensor: reach to a station centre"
+    )
+
+
+@dataclass(frozen=True)
 class SensorsConfig:
     ir: IRConfig = field(default_factory=IRConfig)
     light: LightConfig = field(default_factory=LightConfig)
     ground: GroundConfig = field(default_factory=GroundConfig)
+    station: StationSensorConfig = field(default_factory=StationSensorConfig)
 
 
 @dataclass(frozen=True)

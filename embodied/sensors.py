@@ -41,15 +41,20 @@ from embodied.raycast import Scene, cast_ir_rays, collect_candidates, light_read
 
 __all__ = [
     "INPUT_GROUPS",
+    "STATION_COLUMNS",
     "IRTable",
     "Sensors",
     "enki_response",
     "load_table",
     "ray_model_response",
+    "station_sensor",
 ]
 
 #: Sensor groups a controller can read, in the order of their columns when chosen.
-INPUT_GROUPS = ("ir", "light", "ground", "battery", "contact")
+INPUT_GROUPS = ("ir", "light", "ground", "battery", "contact", "station")
+
+#: Columns of the ``station`` group (see :func:`station_sensor`).
+STATION_COLUMNS = ("station_near", "station_left", "station_ahead")
 
 
 @dataclass(frozen=True)
@@ -69,6 +74,49 @@ class IRTable:
     @property
     def extent(self) -> float:
         return self.d0 + (self.values.shape[2] - 1) * self.step
+
+
+def station_sensor(
+    pos: np.ndarray, heading_cs: np.ndarray, centres: np.ndarray, reach: float
+) -> np.ndarray:
+    """Distance and bearing to the nearest charging station within ``reach``.
+
+    The landmark sensor of roborobo3's TemplateEE (``gSensoryInputs_landmarkTrackerMode =
+    1``: distance and orientation to the closest landmark), for charging stations. The
+    bearing is given as its sine and cosine rather than an angle, so the reading has no
+    jump behind the robot. Noise-free.
+
+    Args:
+        pos: (N, 2) robot centres, m.
+        heading_cs: (N, 2) cos and sin of the headings.
+        centres: (K, 2) station centres, m (K may be 0).
+        reach: sensor range, m.
+
+    Returns:
+        (N, 3): ``near = 1 - d / reach`` in [0, 1] (d the centre distance), and
+        ``left = sin(bearing)``, ``ahead = cos(bearing)`` in [-1, 1], bearing counter-clockwise
+        from the heading; all three 0 when no station lies within reach (and the bearing
+        0, ahead 1, on the centre itself).
+    """
+    n = pos.shape[0]
+    out = np.zeros((n, 3))
+    if centres.shape[0] == 0 or n == 0:
+        return out
+    d = centres[None, :, :] - pos[:, None, :]
+    dist2 = np.einsum("nkc,nkc->nk", d, d)
+    k = dist2.argmin(axis=1)
+    rows = np.arange(n)
+    v = d[rows, k]
+    dist = np.sqrt(dist2[rows, k])
+    seen = dist < reach
+    safe = np.where(dist > 1e-12, dist, 1.0)
+    c, s = heading_cs[:, 0], heading_cs[:, 1]
+    ahead = np.where(dist > 1e-12, (v[:, 0] * c + v[:, 1] * s) / safe, 1.0)
+    left = np.where(dist > 1e-12, (v[:, 1] * c - v[:, 0] * s) / safe, 0.0)
+    out[:, 0] = np.where(seen, 1.0 - dist / reach, 0.0)
+    out[:, 1] = np.where(seen, left, 0.0)
+    out[:, 2] = np.where(seen, ahead, 0.0)
+    return out
 
 
 def load_table(path: str | Path, key: str = "sensors.ir.table_file") -> IRTable:

@@ -66,7 +66,7 @@ from embodied.geometry import (
 from embodied.performance import Percepts, make_measure
 from embodied.physics import Physics, pack_drive, scatter_rows, separate_overlaps, unpack_bodies
 from embodied.raycast import Scene, place_boxes
-from embodied.sensors import INPUT_GROUPS, Sensors
+from embodied.sensors import INPUT_GROUPS, STATION_COLUMNS, Sensors, station_sensor
 
 __all__ = ["STREAMS", "InputGroup", "NumericalError", "Observer", "Streams", "World"]
 
@@ -320,6 +320,8 @@ class World:
                 names += [f"ir{k}@{a:.3f}" for k, a in enumerate(angles)]
             elif group == "light":
                 names += [f"light{k}@{a:.3f}" for k, a in enumerate(cfg.robot.light_angles)]
+            elif group == "station" and group not in self.extra_groups:
+                names += list(STATION_COLUMNS)
             elif group in self.extra_groups:
                 g = self.extra_groups[group]
                 names += list(g.names) if g.names else [f"{group}{k}" for k in range(g.width)]
@@ -337,11 +339,14 @@ class World:
             [
                 (INPUT_GROUPS.index(g), a, b)
                 for g, (a, b) in spans.items()
-                if g in INPUT_GROUPS and g not in self.extra_groups
+                if g in INPUT_GROUPS and g not in self.extra_groups and g != "station"
             ],
             dtype=np.int64,
         ).reshape(-1, 3)
         self._extra_spans = [(g, ab) for g, ab in spans.items() if g in self.extra_groups]
+        self._station_span = (
+            spans["station"] if "station" in spans and "station" not in self.extra_groups else None
+        )
         return tuple(names)
 
     # ------------------------------------------------------------------ observers
@@ -410,6 +415,11 @@ class World:
             self._spans,
             self.inputs,
         )
+        if self._station_span is not None:
+            a, b = self._station_span
+            self.inputs[:, a:b] = station_sensor(
+                self.pos, self.heading_cs, self.floor.station_center, self.cfg.sensors.station.range
+            )
         for name, (a, b) in self._extra_spans:
             self.inputs[:, a:b] = self.extra_groups[name].compute(self.percepts)
 
@@ -840,7 +850,8 @@ def _percepts_to_inputs(
     to [0, 1]; ``battery_level`` the charge over ``capacity``; ``speed`` the ground speed
     along the heading over the top speed, clipped to [-1, 1]. ``spans`` (K, 3) holds, for
     each built-in group in the input layout, its index in ``INPUT_GROUPS`` (ir, light,
-    ground, battery, contact) and its first and last column.
+    ground, battery, contact; the station group is filled after this kernel) and its
+    first and last column.
     """
     n = grey.shape[0]
     for i in range(n):
@@ -864,7 +875,7 @@ def _percepts_to_inputs(
                 inputs[i, a] = ground[i]
             elif g == 3:
                 inputs[i, a] = battery_level[i]
-            else:
+            elif g == 4:
                 inputs[i, a] = contact[i]
 
 

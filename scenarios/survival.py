@@ -1,22 +1,42 @@
 """Survival with mEDEA: batteries run down, charging stations serve few robots at once.
 
-Environment-driven embodied evolution (Bredeche & Montanier, PPSN 2010): there is no task
-fitness at all. Every alive robot broadcasts its whole genome to the robots in range; at
-the end of its 400-step lifetime a robot adopts one genome picked at random from those it
-stored, mutated with its self-adaptive step. A robot whose battery runs out dies: it stops,
-loses its store and only listens; it comes back, with a fresh battery, when it hears a
-genome. So genomes that keep their robots charged and meeting others spread, and that is
-the only selection there is.
+Environment-driven embodied evolution (Bredeche & Montanier, PPSN 2010), with the rules of
+roborobo3's ``TemplateMedea`` (built on its ``TemplateEE`` controller; every rule and its
+source are in :mod:`embodied.exchange.medea`). There is no task fitness at all:
 
-The arena (2 x 2 m for 40 robots) has four charging stations, dark floor pads 0.12 m in
-radius that charge at most two robots at a time. A battery lasts 40 s of driving
-(capacity 100, drain 2.5 per second) and a station refills it in 4 s. A perceptron with
-recurrent outputs reads the 8 IR sensors, the ground sensor (stations are dark) and the
-battery level.
+* every step each alive robot broadcasts its genome to the robots within 0.25 m, which
+  store one copy per (sender, sender's birth) (``TemplateEEController::broadcastGenome``,
+  ``receiveGenome``);
+* one generation clock for all (``stepEvolution``, ``gEvaluationTime`` = 400 steps, 40 s):
+  at each boundary a robot with a non-empty store adopts one stored genome picked
+  uniformly at random, mutated with a fixed sigma of 0.1 (genes in [-1, 1], reflected at
+  the bounds), and empties its store (``loadNewGenome``, ``selectRandomGenome``,
+  ``mutateGaussian``); a robot with an empty store stays inactive, mute but listening,
+  until a later boundary finds a genome in its store;
+* a robot whose battery runs out stops and goes mute, keeps its store and keeps listening
+  (``TemplateMedeaAgentObserver::stepPre``); at the next boundary it restarts with a
+  genome from its store and a battery at ``energy.initial``.
+
+A battery lasts 10 s of life (capacity 100, drain 10 per second), a quarter of a
+generation, and a station refills an empty one in 2 s. A robot that never recharges is
+therefore alive for a quarter of each generation and sends its genome for that quarter
+only; one that finds stations stays alive and keeps sending: that is the selection
+pressure, and the only one.
+
+The arena (2 x 2 m for 40 robots) has eight charging stations on a 3 x 3 grid, dark floor
+pads 0.12 m in radius (9 % of the floor) that charge at most four robots at a time (32
+places for 40 robots). A perceptron with
+recurrent outputs reads the 8 IR sensors, the ground sensor (stations are dark), the
+battery level and a station sensor: distance and bearing to the nearest station centre
+within 1 m (``station_near``, ``station_left``, ``station_ahead``; the closest-landmark
+sensor of roborobo's TemplateEE, ``gSensoryInputs_landmarkTrackerMode = 1``).
 
 Report: ``active_robots`` over time (metrics.csv) and the external measures
-``external_alive_fraction``, ``external_on_station_fraction`` and
-``external_mean_lifetime_s`` (mean time since the last death of the robots alive).
+``external_alive_fraction``, ``external_on_station_fraction`` (robots alive and inside a
+station, over all robots; chance is about the stations' 9 % of the floor) and
+``external_mean_lifetime_s`` (over the alive robots, the time since each last stopped:
+battery death or inactivity). The baseline is the Braitenberg vehicle, which avoids
+obstacles and ignores the station sensor.
 
 How this differs from the original: mEDEA's demonstration used 200 robots with 18 sensors
 in roborobo and "energy points" that are consumed; here 40 Khepera-like robots, stations
@@ -41,10 +61,10 @@ from embodied.world import World
 @dataclass(frozen=True)
 class Task:
     side: float = param(2.0, unit="m", lo=0.5, doc="arena side for 40 robots")
-    stations: int = param(4, lo=1, hi=64, doc="charging stations for 40 robots")
+    stations: int = param(8, lo=1, hi=64, doc="charging stations for 40 robots")
     station_radius: float = param(0.12, unit="m", lo=0.03, doc="station radius")
-    station_capacity: int = param(2, lo=1, doc="robots a station charges at once")
-    station_rate: float = param(25.0, unit="1/s", lo=0.0, doc="charge per second")
+    station_capacity: int = param(4, lo=1, doc="robots a station charges at once")
+    station_rate: float = param(50.0, unit="1/s", lo=0.0, doc="charge per second")
 
 
 def arena(cfg: Config) -> Arena:
@@ -77,12 +97,13 @@ class Population(Evaluator):
 
     def row(self, world: World) -> dict[str, float]:
         alive = world.alive
+        on = alive & (world.station >= 0)
         life = 0.0
         if alive.any() and self.since is not None:
             life = float((world.time - self.since[alive]).mean())
         return {
             "external_alive_fraction": float(alive.mean()),
-            "external_on_station_fraction": float((world.station >= 0).mean()),
+            "external_on_station_fraction": float(on.mean()),
             "external_mean_lifetime_s": float(life),
         }
 
@@ -104,7 +125,7 @@ SCENARIO = Scenario(
         "robots.count": 40,
         "run.steps": 40_000,
         "controller.kind": "perceptron",
-        "controller.inputs": ["ir", "ground", "battery"],
+        "controller.inputs": ["ir", "ground", "battery", "station"],
         "controller.weight_bound": 1.0,
         "performance.measure": "battery",
         "exchange.protocol": "medea",
@@ -112,9 +133,10 @@ SCENARIO = Scenario(
         "exchange.listen_when_disabled": True,
         "exchange.medea.lifetime": 400,
         "mutation.bounds": "reflect",
+        "sensors.station.range": 1.0,
         "energy.capacity": 100.0,
         "energy.initial": 1.0,
-        "energy.idle_drain": 2.5,
+        "energy.idle_drain": 10.0,
         "energy.motor_drain": 0.0,
         "energy.revive_level": 0.2,
         "energy.powered_rate": 0.0,

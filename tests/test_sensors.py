@@ -19,7 +19,7 @@ from embodied import (
     World,
     build_config,
 )
-from embodied.sensors import load_table, ray_model_response
+from embodied.sensors import STATION_COLUMNS, load_table, ray_model_response, station_sensor
 
 QUIET = {
     "sensors.ir.noise_sd": 0.0,
@@ -249,3 +249,59 @@ def test_ray_response_in_the_caster_equals_the_reference(name):
         np.testing.assert_array_equal(s.ir_raw, ref)
         seen += int((ref > 0).sum())
     assert seen > 50, "too few sensors saw anything for the comparison to mean much"
+
+
+def _station_reference(pos, heading, centres, reach):
+    """Slow, obviously correct station sensor: a loop over robots and stations."""
+    out = np.zeros((len(pos), 3))
+    for i, (p, h) in enumerate(zip(pos, heading, strict=True)):
+        if not len(centres):
+            continue
+        d = [math.dist(p, c) for c in centres]
+        k = int(np.argmin(d))
+        if d[k] >= reach:
+            continue
+        bearing = math.atan2(centres[k][1] - p[1], centres[k][0] - p[0]) - h
+        out[i] = (1 - d[k] / reach, math.sin(bearing), math.cos(bearing))
+    return out
+
+
+def test_station_sensor_equals_the_reference_on_random_inputs():
+    rng = np.random.default_rng(7)
+    for k in (0, 1, 5):
+        pos = rng.uniform(0, 3, (50, 2))
+        heading = rng.uniform(-math.pi, math.pi, 50)
+        centres = rng.uniform(0, 3, (k, 2))
+        cs = np.column_stack([np.cos(heading), np.sin(heading)])
+        got = station_sensor(pos, cs, centres, 0.8)
+        np.testing.assert_allclose(got, _station_reference(pos, heading, centres, 0.8), atol=1e-12)
+        if k:
+            assert (got[:, 0] > 0).any() and (got[:, 0] == 0).any()
+
+
+def test_station_sensor_direction_and_range():
+    cs = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    pos = np.array([[0.0, 0.0], [0.0, 2.0], [0.0, 0.0]])
+    got = station_sensor(pos, cs, np.array([[0.0, 0.5], [5.0, 5.0]]), 1.0)
+    np.testing.assert_allclose(got[0], [0.5, 1.0, 0.0], atol=1e-12)  # to the left
+    np.testing.assert_allclose(got[1], [0.0, 0.0, 0.0])  # out of reach
+    np.testing.assert_allclose(got[2], [0.5, 0.0, 1.0], atol=1e-12)  # heading at it
+
+
+def test_station_input_group_feeds_the_controller():
+    arena = Arena.rectangle(2, 2, zones=(ChargingStation((1.5, 1.0), 0.1),))
+    cfg = build_config(
+        {
+            **QUIET,
+            "robots.count": 2,
+            "controller.inputs": ["ir", "station"],
+            "sensors.station.range": 0.8,
+        }
+    )
+    w = World(cfg, arena, pos=np.array([[1.0, 1.0], [0.3, 0.3]]), heading=np.zeros(2))
+    assert w.input_names[-3:] == STATION_COLUMNS
+    a, b = w.input_spans["station"]
+    expected = station_sensor(w.pos, w.heading_cs, w.floor.station_center, 0.8)
+    w.step()  # the sense phase reads the poses at the start of the step
+    np.testing.assert_array_equal(w.inputs[:, a:b], expected)
+    assert w.inputs[0, a] > 0.3 and w.inputs[1, a] == 0.0
