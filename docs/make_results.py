@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from embodied.scenario import BRAITENBERG as BASELINE
+from embodied.scenario import get_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -46,7 +47,44 @@ class Experiment:
     fixed: dict[str, Any] = field(default_factory=dict)
     ratios: dict[str, tuple[str, str, str]] = field(default_factory=dict)
     comment: str = ""
+    start_tenth: bool = False  # "start" is the mean over the first 10 % of the run
 
+
+SURVIVAL_COMMENT = """
+Bredeche & Montanier (2010) show mEDEA populations that, from random genomes, persist and
+evolve behaviours that keep them supplied with energy. The rules here are those of the
+reference implementation (roborobo3's TemplateMedea: one 400-step generation clock, a
+uniform pick from the store, fixed sigma 0.1, a battery-dead robot mute but listening and
+revived with a full battery only at the next boundary), and a battery lasts a quarter of
+a generation, so a robot that does not recharge sends its genome for a quarter of each
+generation only. (Before this version a dead robot revived on the first genome it heard,
+with a full battery, a tenth of a second later, and a battery lasted exactly one
+lifetime: nothing selected for charging, and the on-station fraction stayed at chance.)
+
+All 10 populations persist (in one the active count fell to a single robot before it
+recovered). The alive fraction rises from 0.30 [0.27, 0.34] in the first tenth of the
+run to 0.49 [0.40, 0.58] in the last (intervals do not overlap): evolution does make
+robots keep themselves charged. The fraction of robots alive on a station does not rise
+(0.19 to 0.19), and it is not at chance in the first tenth either (0.19, twice the
+stations' 9 % of the floor): after each battery only the robots that happen to stand on
+a station stay alive, so at the start the alive robots are mostly parked (0.19 of 0.30
+alive, 64 %), at the end mostly not (0.19 of 0.49, 39 %): what evolves is going to a
+station, charging and leaving, not staying there. The mean time since a robot last
+stopped (about 47 s) does not change either: it is taken over the robots alive, and the
+parked robots of the first generations make it long from the start. So of the issue's
+bars, "alive" is met and "on station" and "time alive" are not, for the reasons above.
+Genetic diversity falls from 0.57 to 0.31 (it fell to 0.01 with the self-adaptive
+sigma of the earlier version). The Braitenberg vehicle ignores the station sensor and,
+with no exchange, nothing revives it: every robot is dead long before the end.
+
+Frozen, the evolved populations keep 0.32 of their robots alive over 300 s, against
+0.26 for the random start genomes of the same seeds and 0.03 for the vehicle (table
+below): above the vehicle by far, above random genomes by a small margin whose paired
+interval only just excludes 0. Without mEDEA's revivals the test is a different game:
+32 charging places for 40 robots, and a random genome that parks on a station keeps its
+place for the whole trial, which is why random genomes do well. Our population (40
+robots, 8 stations of 4 places) is smaller than their 200 robots.
+"""
 
 EXPERIMENTS = [
     Experiment(
@@ -117,31 +155,18 @@ every robot's energy stayed at 0, nobody sent and nothing evolved.
     Experiment(
         name="survival",
         scenario="survival",
-        title="Survival with mEDEA: active robots over time",
+        title="Survival with mEDEA: alive robots and station use over time",
         conditions={"mEDEA": {}, "baseline": BASELINE},
         metrics={
-            "active_robots": "robots alive and holding a genome",
             "external_alive_fraction": "external: fraction alive",
-            "external_on_station_fraction": "external: fraction on a station",
-            "external_mean_lifetime_s": "external: mean time since last death (s)",
+            "external_on_station_fraction": "external: fraction alive on a station",
+            "external_mean_lifetime_s": "external: mean time since last stop (s)",
+            "active_robots": "robots alive and holding a genome",
+            "diversity": "genetic diversity",
         },
-        plots=("active_robots", "external_mean_lifetime_s"),
-        comment="""
-Bredeche & Montanier (2010) show mEDEA populations that, from random genomes, keep a
-stable number of active robots by evolving behaviours that keep them alive (there by
-collecting energy points). Here the first lifetime end (step 400) leaves only 3 to 11 of
-40 robots active (those that stored a genome), and within a few lifetimes the
-population recovers to 36 to 40 active robots and stays there: mEDEA keeps the genomes
-moving. The external measures say how, and it is not the way we expected. The fraction
-of robots on a station falls (0.05 at the start, 0.02 at the end) and the mean time since
-a robot's last death (about 27 s) is shorter than one battery (40 s of driving): the
-population persists mostly by dying and being revived, with 20 % charge
-(`energy.revive_level`), by a neighbour's genome, not by seeking the stations. That is a
-legitimate mEDEA outcome in this environment (revival is the cheap way to survive), and
-`active_robots` alone would have hidden it. The Braitenberg vehicle does not look for
-stations and, with no exchange, nothing revives it: all 40 are dead after 130 to 370 s. Our
-population (40 robots, 4 stations of 2 places) is much smaller than their 200 robots.
-""",
+        plots=("external_alive_fraction", "external_on_station_fraction"),
+        start_tenth=True,
+        comment=SURVIVAL_COMMENT,
     ),
     Experiment(
         name="navigation",
@@ -209,6 +234,46 @@ showed it, and the scenario now ignores cells entered while the robot's own IR r
 above 0.8 (`performance.coverage_blocked`).
 """,
     ),
+    Experiment(
+        name="cleaning",
+        scenario="cleaning",
+        title="Cleaning: garbage pushed away from the centre",
+        conditions={"PGTA": {}, "no exchange": {"exchange.protocol": "none"}, "baseline": BASELINE},
+        metrics={
+            "mean_performance": "internal: running mean of the pushing reward",
+            "external_garbage_msd": "external: garbage mean square distance from centre / start",
+            "external_garbage_outer_fraction": "external: garbage near a wall",
+        },
+        plots=("external_garbage_msd",),
+    ),
+    Experiment(
+        name="box_pushing",
+        scenario="box_pushing",
+        title="Box pushing toward the light",
+        conditions={
+            "PGTA": {},
+            "no exchange": {"exchange.protocol": "none"},
+            "baseline": dict(get_scenario("box_pushing").baseline),
+        },
+        metrics={
+            "mean_performance": "internal: running mean of Lee et al.'s local reward",
+            "external_box_progress": "external: mean box displacement toward the light (m)",
+            "external_sk_fitness": "external: Sprinkhuizen-Kuyper's f (m)",
+        },
+        plots=("external_box_progress",),
+    ),
+    Experiment(
+        name="straight_line",
+        scenario="straight_line",
+        title="Straight line (ERSim's example): wheel commands evolve to full speed ahead",
+        conditions={"PGTA": {}, "no exchange": {"exchange.protocol": "none"}},
+        metrics={
+            "mean_performance": "internal: mean reward",
+            "external_mean_speed": "external: mean forward speed (fraction of top)",
+            "external_wheel_error": "external: wheel command difference",
+        },
+        plots=("external_mean_speed",),
+    ),
 ]
 
 
@@ -245,6 +310,18 @@ def _end_mean(rows: list[dict[str, float]], metric: str) -> float:
     return float(np.nanmean([row.get(metric, math.nan) for row in tail]))
 
 
+def _toml(v: Any) -> str:
+    if isinstance(v, list | tuple):
+        return "[" + ",".join(f'"{x}"' if isinstance(x, str) else str(x) for x in v) + "]"
+    return str(v)
+
+
+def _head_mean(rows: list[dict[str, float]], metric: str) -> float:
+    """Mean of a metric over the first 10 % of a run's rows."""
+    head = rows[: max(1, len(rows) // 10)]
+    return float(np.nanmean([row.get(metric, math.nan) for row in head]))
+
+
 def _fmt(m: float, lo: float, hi: float) -> str:
     if math.isnan(m):
         return "n/a"
@@ -269,7 +346,10 @@ def summarise(
     for label, rs in runs.items():
         stats[label] = {}
         for metric in exp.metrics:
-            start = [r[0].get(metric, math.nan) for r in rs]
+            if exp.start_tenth:
+                start = [_head_mean(r, metric) for r in rs]
+            else:
+                start = [r[0].get(metric, math.nan) for r in rs]
             end = [_end_mean(r, metric) for r in rs]
             stats[label][metric] = (mean_ci(start), mean_ci(end))
     derived: dict[str, dict[str, tuple]] = {}
@@ -313,7 +393,7 @@ def summarise(
     lines.append("")
     lines.append("```")
     for label, overrides in exp.conditions.items():
-        sets = " ".join(f"--set {k}={v}" for k, v in overrides.items())
+        sets = " ".join(f"--set {k}={_toml(v)}" for k, v in overrides.items())
         parts = [f"embodied sweep {exp.scenario} --seeds {max(n.values())}", cmd_fixed, sets]
         parts.append(f"--out sweeps/results/{exp.name}/{_slug(label)}")
         lines.append(" ".join(p for p in parts if p) + f"   # {label}")
@@ -323,7 +403,8 @@ def summarise(
     for name in figs:
         lines.append(f"![{name}](figures/{name})")
         lines.append("")
-    lines.append("| metric | condition | n | start | end (last 10 %) |")
+    first = "first 10 %" if exp.start_tenth else "start"
+    lines.append(f"| metric | condition | n | {first} | end (last 10 %) |")
     lines.append("|---|---|---|---|---|")
     for metric, meaning in exp.metrics.items():
         for label in exp.conditions:
@@ -338,7 +419,7 @@ def summarise(
     lines.extend(_comparisons(exp, stats))
     lines.append(exp.comment.strip())
     lines.append("")
-    return "\n".join(lines), stats
+    return "\n".join(lines), stats, derived
 
 
 def _comparisons(exp: Experiment, stats: dict[str, dict[str, tuple]]) -> list[str]:
@@ -364,6 +445,281 @@ def _comparisons(exp: Experiment, stats: dict[str, dict[str, tuple]]) -> list[st
             out.append(f"- At the end, {first}'s `{metric}` is " + "; ".join(parts) + ".")
     if out:
         out.append("")
+    return out
+
+
+VALIDATION_STEPS = 3000
+VALIDATION_TRIALS = 2
+
+
+def validate_survival(work: Path, quiet: bool, steps: int | None = None) -> dict[str, list] | None:
+    """Frozen genomes of each mEDEA survival run against random genomes and the vehicle.
+
+    Each evolved run's final population is validated with ``embodied validate`` (no
+    exchange, fresh worlds, the evolution conditions otherwise), next to the Braitenberg
+    baseline; random genomes are the start population of the same seed (a one-step run),
+    validated the same way. Returns per genome set the per-run means of
+    ``external_alive_fraction`` and ``external_mean_lifetime_s``; results are cached in
+    each run folder's ``validation/``.
+    """
+    from embodied.config import build_config
+    from embodied.runner import RunOptions, run_scenario
+    from embodied.validate import validate
+
+    folder = work / "survival" / "medea"
+    if not (folder / "sweep.json").exists():
+        return None
+    sc = get_scenario("survival")
+    n_steps = steps or VALIDATION_STEPS
+    out: dict[str, list] = {"evolved": [], "random": [], "baseline": []}
+    plan = json.loads((folder / "sweep.json").read_text())
+    for run in plan["runs"]:
+        rf = folder / run["folder"]
+        if not (rf / "summary.json").exists():
+            continue
+        rnd = work / "survival" / "random-genomes" / run["folder"]
+        if not (rnd / "summary.json").exists():
+            doc = json.loads((rf / "config.json").read_text())
+            cfg = build_config(data=doc["config"], task_type=sc.task).replace(**{"run.steps": 1})
+            run_scenario(sc, cfg, RunOptions(out=rnd, force=True, no_rrd=True, quiet=True))
+        for name, src, base in (("evolved", rf, True), ("random", rnd, False)):
+            res = _cached_validation(src, n_steps, base, quiet, validate)
+            for row in res:
+                key = "baseline" if row["genomes"] == "baseline" else name
+                out[key].append(
+                    (row["external_alive_fraction:f_avg"], row["external_mean_lifetime_s:f_avg"])
+                )
+    return out
+
+
+def _cached_validation(folder: Path, steps: int, baseline: bool, quiet: bool, validate) -> list:
+    dest = folder / "validation"
+    cache = dest / f"summary-{steps}.json"
+    if cache.exists():
+        return json.loads(cache.read_text())
+    res = validate(
+        folder, trials=VALIDATION_TRIALS, steps=steps, baseline=baseline, out=dest, quiet=True
+    )
+    cache.write_text(json.dumps(res))
+    if not quiet:
+        print(f"validated {folder}", flush=True)
+    return res
+
+
+def validation_section(val: dict[str, list]) -> tuple[str, dict[str, tuple]]:
+    """The markdown table of :func:`validate_survival` and its means with intervals."""
+    from embodied.sweep import mean_ci
+
+    ci = {}
+    lines = [
+        "### Survival: evolved genomes frozen and validated",
+        "",
+        f"Each run's final population (all 40 genomes), frozen, in fresh worlds of the "
+        f"evolution conditions without gene exchange, {VALIDATION_TRIALS} trials of "
+        f"{VALIDATION_STEPS} steps each (`embodied validate RUN --trials "
+        f"{VALIDATION_TRIALS} --steps {VALIDATION_STEPS}`), beside the same seed's random "
+        "start genomes and the Braitenberg vehicle. With no exchange nothing revives a robot "
+        "whose battery ran out, so the alive fraction is the share of robots that keep "
+        "themselves charged.",
+        "",
+        "| genomes | runs | alive fraction | mean time since last stop (s) |",
+        "|---|---|---|---|",
+    ]
+    for name in ("evolved", "random", "baseline"):
+        vals = val[name]
+        a = mean_ci([v[0] for v in vals])
+        b = mean_ci([v[1] for v in vals])
+        ci[name] = (a, b)
+        lines.append(f"| {name} | {len(vals)} | {_fmt(*a)} | {_fmt(*b)} |")
+    k = min(len(val["evolved"]), len(val["random"]))
+    diff = [val["evolved"][i][0] - val["random"][i][0] for i in range(k)]
+    ci["evolved - random"] = (mean_ci(diff), (math.nan,) * 3)
+    lines.append(f"| evolved - random, paired by seed | {k} | {_fmt(*mean_ci(diff))} | |")
+    lines.append("")
+    lines.append(
+        "The vehicle's trials are the same two worlds for every run (validation seeds 1000 "
+        "and 1001), so its interval is that of two trials, not of ten."
+    )
+    lines.append("")
+    return "\n".join(lines), ci
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One published claim, where we test it, and how its verdict follows from our numbers."""
+
+    claim: str
+    experiment: str
+    setting: str
+    judge: Any  # (stats, derived, extra) -> (our number, verdict)
+
+
+def _overlap(a: tuple, b: tuple) -> bool:
+    return not (a[1] > b[2] or b[1] > a[2])
+
+
+def _judge_phototaxis(st, dv, ex):
+    p, b = (
+        st["PGTA, send floor 0.1"]["external_near_fraction"][1],
+        st["baseline"]["external_near_fraction"][1],
+    )
+    num = f"near fraction {_fmt(*p)}; vehicle {_fmt(*b)}"
+    if p[1] > b[2]:
+        return num, "reproduced: above the hand-designed vehicle"
+    if _overlap(p, b):
+        return num, "reproduced: level with the hand-designed vehicle"
+    return num, "not reproduced: below the hand-designed vehicle"
+
+
+def _judge_survival(st, dv, ex):
+    a0, a1 = st["mEDEA"]["external_alive_fraction"]
+    s0, s1 = st["mEDEA"]["external_on_station_fraction"]
+    num = f"alive {_fmt(*a0)} -> {_fmt(*a1)}; on station {_fmt(*s0)} -> {_fmt(*s1)}"
+    rises = [a1[1] > a0[2], s1[1] > s0[2]]
+    val = ex.get("validation")
+    beats = None
+    if val:
+        e, r, b = val["evolved"][0], val["random"][0], val["baseline"][0]
+        d = val["evolved - random"][0]
+        num += (
+            f"; frozen alive {_fmt(*e)} vs random {_fmt(*r)} (paired difference "
+            f"{_fmt(*d)}), vehicle {_fmt(*b)}"
+        )
+        beats = d[1] > 0 and e[1] > b[2]
+    persists = a1[1] > 0
+    if persists and all(rises) and beats:
+        return num, "reproduced: persists, and station use and survival evolve"
+    why = []
+    if not rises[0]:
+        why.append("alive fraction does not rise clearly")
+    if not rises[1]:
+        why.append("on-station fraction does not rise clearly")
+    if beats is False:
+        why.append("frozen genomes not clearly better than random and the vehicle")
+    verdict = "partly" if persists and (any(rises) or beats) else "not reproduced"
+    return num, f"{verdict}: " + "; ".join(why)
+
+
+def _judge_navigation(st, dv, ex):
+    f = st["PGTA"]["external_speed_free"][1]
+    b = st["baseline"]["external_speed_free"][1]
+    k, r = dv["speed ratio near / free"]["PGTA"]
+    num = f"free speed {_fmt(*f)} (vehicle {_fmt(*b)}); near / free {_fmt(*r)} ({k} runs)"
+    if f[0] >= 0.7 and 0.6 <= r[0] <= 0.9:
+        return num, "reproduced"
+    if f[1] > st["no exchange"]["external_speed_free"][1][2]:
+        return num, "partly: faster than without exchange, far from full speed"
+    return num, "not reproduced"
+
+
+def _judge_wandering(st, dv, ex):
+    best = st["PGTA"]["external_best_squares_visited"][1]
+    mean = st["PGTA"]["external_squares_visited"][1]
+    b = st["baseline"]["external_squares_visited"][1]
+    num = f"best robot {_fmt(*best)}; mean {_fmt(*mean)}, vehicle {_fmt(*b)}"
+    if best[0] > 0.5:
+        return num, "reproduced"
+    return num, "partly: near the 0.21 that a 100-s window allows, not their half"
+
+
+def _judge_cleaning(st, dv, ex):
+    p = st["PGTA"]["external_garbage_msd"][1]
+    q = st["no exchange"]["external_garbage_msd"][1]
+    num = f"msd / start {_fmt(*p)} (no exchange {_fmt(*q)})"
+    if p[1] > 1.0 and p[1] > q[2]:
+        return num, "reproduced: garbage moves out, more than without exchange"
+    if p[1] > 1.0:
+        return num, "partly: garbage moves out, as much without exchange"
+    return num, "not reproduced"
+
+
+def _judge_box(st, dv, ex):
+    p = st["PGTA"]["external_box_progress"][1]
+    q = st["no exchange"]["external_box_progress"][1]
+    num = f"box progress {_fmt(*p)} m (no exchange {_fmt(*q)})"
+    if p[1] > 0 and p[1] > q[2]:
+        return num, "reproduced: boxes move toward the light, more than without exchange"
+    if p[1] > 0:
+        return num, "partly: boxes move toward the light, as much without exchange"
+    return num, "not reproduced"
+
+
+CLAIMS = [
+    Claim(
+        "PGTA evolves phototaxis comparable to a hand-designed controller "
+        "(Watson, Ficici & Pollack 2002)",
+        "phototaxis",
+        "20 robots, 30,000 steps, send floor 0.1",
+        _judge_phototaxis,
+    ),
+    Claim(
+        "mEDEA populations persist and evolve energy-harvesting behaviour "
+        "(Bredeche & Montanier 2010)",
+        "survival",
+        "40 robots, 40,000 steps (100 generations), 8 stations",
+        _judge_survival,
+    ),
+    Claim(
+        "fast straight motion, about 3/4 speed near obstacles (Floreano & Mondada 1994)",
+        "navigation",
+        "10 robots, 40,000 steps, PGTA on Phi",
+        _judge_navigation,
+    ),
+    Claim(
+        "best wanderers visit over half the squares in a trial (Miglino, Lund & Nolfi 1995)",
+        "wandering",
+        "10 robots, 100-s windows",
+        _judge_wandering,
+    ),
+    Claim(
+        "the cleaning robot moves garbage away from the centre (the seed, 4.1.1)",
+        "cleaning",
+        "10 rule-machine robots, 40,000 steps",
+        _judge_cleaning,
+    ),
+    Claim(
+        "box pushing toward the light evolves (Lee et al. 1998; Sprinkhuizen-Kuyper et al. 2000)",
+        "box_pushing",
+        "6 robots, 40,000 steps, local internal reward",
+        _judge_box,
+    ),
+]
+
+
+def reproduction_table(results: dict[str, tuple], extra: dict[str, Any]) -> str:
+    """The table at the top of results.md: one row per published claim."""
+    lines = [
+        "## Reproduction of the published claims",
+        "",
+        "Our number is the mean over seeds with its 95 % interval (end = last 10 % of the "
+        "run); the verdict follows from the intervals by the rule in `docs/make_results.py`.",
+        "",
+        "| claim (source) | our setting | our number | verdict |",
+        "|---|---|---|---|",
+    ]
+    for c in CLAIMS:
+        if c.experiment not in results:
+            lines.append(f"| {c.claim} | {c.setting} | not run in this regeneration | - |")
+            continue
+        st, dv = results[c.experiment]
+        try:
+            num, verdict = c.judge(st, dv, extra)
+        except (KeyError, IndexError):
+            num, verdict = "incomplete runs", "-"
+        lines.append(f"| {c.claim} | {c.setting} | {num} | {verdict} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _old_sections(path: Path) -> dict[str, str]:
+    """The sections of an existing results.md by title (kept for experiments not re-run)."""
+    if not path.exists():
+        return {}
+    text = path.read_text()
+    out = {}
+    for part in text.split("\n## ")[1:]:
+        title = part.split("\n", 1)[0].strip()
+        out[title] = "## " + part.rstrip() + "\n"
     return out
 
 
@@ -393,13 +749,32 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--docs", type=Path, default=DOCS, help="where results.md and figures/ go")
     p.add_argument("--steps", type=int, help="override run.steps (quick checks only)")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--no-validation", action="store_true", help="skip validating survival")
     a = p.parse_args(argv)
     chosen = [e for e in EXPERIMENTS if not a.only or e.name in a.only]
     if not a.report_only:
         for exp in chosen:
             run_experiment(exp, a.work, a.seeds, a.workers or 2, a.quiet, a.steps)
     shown = [e for e in EXPERIMENTS if (a.work / e.name).exists()]
-    sections = [summarise(e, a.work, a.docs)[0] for e in shown]
+    old = _old_sections(a.docs / "results.md")
+    results: dict[str, tuple] = {}
+    sections = []
+    extra: dict[str, Any] = {}
+    for e in EXPERIMENTS:
+        if e in shown:
+            text, st, dv = summarise(e, a.work, a.docs)
+            results[e.name] = (st, dv)
+            if e.name == "survival" and not a.no_validation:
+                val = validate_survival(a.work, a.quiet, a.steps and min(a.steps, 300))
+                if val and val["evolved"]:
+                    vtext, extra["validation"] = validation_section(val)
+                    text = text + "\n" + vtext
+            sections.append(text)
+        elif e.title in old and not a.only:
+            sections.append(
+                old[e.title] + "\n*(Not re-run in this regeneration: the section above is "
+                "from the previous one.)*\n"
+            )
     figures = sorted((a.docs / "figures").glob("*.png"))
     runs = [
         json.loads(f.read_text())
@@ -412,7 +787,8 @@ def main(argv: list[str] | None = None) -> int:
         seeds=a.seeds,
         wall=f"{len(runs)} runs, {cpu / 60:.0f} CPU-minutes of simulation",
     )
-    (a.docs / "results.md").write_text(text + "\n" + "\n".join(sections))
+    table = reproduction_table(results, extra)
+    (a.docs / "results.md").write_text(text + "\n" + table + "\n" + "\n".join(sections))
     print(f"wrote {a.docs / 'results.md'} and {len(figures)} figures")
     return 0
 
