@@ -64,7 +64,10 @@ lifetime: nothing selected for charging, and the on-station fraction stayed at c
 All 10 populations persist (in one the active count fell to a single robot before it
 recovered). The alive fraction rises from 0.30 [0.27, 0.34] in the first tenth of the
 run to 0.49 [0.40, 0.58] in the last (intervals do not overlap): evolution does make
-robots keep themselves charged. The fraction of robots alive on a station does not rise
+robots keep themselves charged. The curve is a saw: each generation boundary revives the robots
+that stored a genome, and the batteries of those that do not recharge run out within
+its first quarter; the troughs, the robots still alive at the end of a generation, rise
+from about 0.2 to about 0.4. The fraction of robots alive on a station does not rise
 (0.19 to 0.19), and it is not at chance in the first tenth either (0.19, twice the
 stations' 9 % of the floor): after each battery only the robots that happen to stand on
 a station stay alive, so at the start the alive robots are mostly parked (0.19 of 0.30
@@ -245,6 +248,20 @@ above 0.8 (`performance.coverage_blocked`).
             "external_garbage_outer_fraction": "external: garbage near a wall",
         },
         plots=("external_garbage_msd",),
+        comment="""
+The seed's cleaning robot, a rule machine evolved alone and scored at the end of a
+trial, learned to push the garbage out of the middle of the arena. Ours are 10 robots
+sharing the arena, evolving by PGTA on what each can sense of pushing. The garbage does
+move out, and is still moving at the end: its mean square distance from the centre
+ends 2.9 [1.7, 4.0] times its start value with PGTA and a quarter of it lies near a
+wall, against 1.1 for the Braitenberg vehicle, which avoids the garbage instead of
+pushing it. But populations without
+exchange, whose random rule machines only drift, also reach 1.9 [1.0, 2.7], and the
+intervals overlap: the cleaning is partly the robots' motion, not only evolution. The
+internal measure stays tiny (0.04 at the end, on a scale to 1), so by PGTA's rules every
+robot still accepts 96 % of what it hears and the best ones lose what they found: this
+is the measure problem of issue 17's third item, not yet addressed here.
+""",
     ),
     Experiment(
         name="box_pushing",
@@ -755,7 +772,11 @@ def main(argv: list[str] | None = None) -> int:
     if not a.report_only:
         for exp in chosen:
             run_experiment(exp, a.work, a.seeds, a.workers or 2, a.quiet, a.steps)
-    shown = [e for e in EXPERIMENTS if (a.work / e.name).exists()]
+    shown = [
+        e
+        for e in EXPERIMENTS
+        if all((a.work / e.name / _slug(c) / "sweep.json").exists() for c in e.conditions)
+    ]
     old = _old_sections(a.docs / "results.md")
     results: dict[str, tuple] = {}
     sections = []
