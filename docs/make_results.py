@@ -278,6 +278,20 @@ is the measure problem of issue 17's third item, not yet addressed here.
             "external_sk_fitness": "external: Sprinkhuizen-Kuyper's f (m)",
         },
         plots=("external_box_progress",),
+        comment="""
+Lee et al. (1998) and Sprinkhuizen-Kuyper et al. (2000) evolved a single robot, in
+trials, to push a box toward a light. Here 6 robots share a corridor with 4 boxes and
+evolve by PGTA on Lee et al.'s local internal reward (something in front, moving
+forward, straight), which rises from 0.05 to 0.46, level with the Braitenberg vehicle's
+0.43. The boxes do get pushed: Sprinkhuizen-Kuyper's f (box displacement minus half the
+distance to the nearest robot) ends at 0.65 [0.29, 1.02] m, against -0.02 without
+exchange and -0.40 for the vehicle, which turns away from boxes. But not toward the
+light: the mean box progress toward it is -0.03 [-0.44, 0.38] m, with 5 of 10
+populations pushing the boxes toward the lamp (up to 0.9 m) and the other 5 away from it
+(down to -0.8 m). That is what the reward asks for: it pays pushing, in any direction;
+only `task.fitness = global_internal` (light reading while a box is in front) mentions
+the light, and it was not run here.
+""",
     ),
     Experiment(
         name="straight_line",
@@ -658,6 +672,13 @@ def _judge_box(st, dv, ex):
         return num, "reproduced: boxes move toward the light, more than without exchange"
     if p[1] > 0:
         return num, "partly: boxes move toward the light, as much without exchange"
+    k, kq = st["PGTA"]["external_sk_fitness"][1], st["no exchange"]["external_sk_fitness"][1]
+    if k[1] > kq[2]:
+        num += f"; SK f {_fmt(*k)} m (no exchange {_fmt(*kq)})"
+        return num, (
+            "partly: boxes are pushed, more than without exchange, but not reliably toward "
+            "the light (the local internal reward does not mention the light)"
+        )
     return num, "not reproduced"
 
 
