@@ -300,10 +300,21 @@ the light, and it was not run here.
         conditions={"PGTA": {}, "no exchange": {"exchange.protocol": "none"}},
         metrics={
             "mean_performance": "internal: mean reward",
-            "external_mean_speed": "external: mean forward speed (fraction of top)",
-            "external_wheel_error": "external: wheel command difference",
+            "external_mean_speed": "external: true mean ground speed (m/s)",
+            "external_wheel_error": "external: mean genome distance from (1, 1)",
         },
-        plots=("external_mean_speed",),
+        plots=("external_mean_speed", "external_wheel_error"),
+        comment="""
+ERSim's smallest example (two constant wheel genes, one robot, distance along x) is not a
+published claim; the scenario's docstring expected the population to converge to both
+wheels near +1 within a few thousand steps. It does not: over 5,000 steps the genomes'
+mean distance from (1, 1) goes from 1.29 to 1.13 [0.75, 1.50] with PGTA and stays at
+1.48 without exchange (intervals overlap), and the true ground speed does not change
+(0.05 m/s). In a 2 x 2 m arena shared by 10 robots, a robot that drives straight at full
+speed reaches a wall within 15 s and then stands against it with its floor sensor
+reading zero speed, so straight and fast earns little more than circling; the internal
+reward rises (0.07 to 0.23) without the external measures following.
+""",
     ),
 ]
 
