@@ -213,3 +213,12 @@ def test_checkpoint_state_carries_the_death_flags():
     w2.protocol.load_state_dict(state)
     np.testing.assert_array_equal(w2.protocol.dead, w.protocol.dead)
     np.testing.assert_array_equal(w2.protocol.st_genome, w.protocol.st_genome)
+
+
+def test_state_from_before_the_death_flag_loads_with_nobody_dead():
+    w = _world(_cluster(3), **{"energy.enabled": True})
+    state = w.protocol.state_dict()
+    del state["dead"]
+    w.protocol.dead[:] = True
+    w.protocol.load_state_dict(state)
+    assert not w.protocol.dead.any()

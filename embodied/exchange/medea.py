@@ -402,6 +402,9 @@ class Medea(Protocol):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         for k in self._STATE:
+            if k == "dead" and k not in state:  # checkpoints from before the flag
+                self.dead[...] = False
+                continue
             getattr(self, k)[...] = state[k]
 
     _STATE = (
