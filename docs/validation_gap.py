@@ -12,18 +12,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from embodied.checkpoint import load_checkpoint
+from embodied.exchange.none import NoExchange
 from embodied.runner import RunOptions, run_scenario
 from embodied.scenario import get_scenario
 from embodied.sweep import mean_ci, read_metrics
 from embodied.validate import load_run
 
 CONDITIONS = {
-    "evolution conditions": {},
+    "end state of the run, continued without exchange": {"start": "end state"},
+    "fresh world, robots at the run's end poses": {"start": "end poses"},
+    "fresh world (embodied validate)": {},
     "no noise": {"noise": 0.0},
     "noise x2": {"noise": 2.0},
     "5 robots": {"set": {"robots.count": 5}},
@@ -31,16 +36,41 @@ CONDITIONS = {
 }
 
 
+def _end_state(folder: Path) -> dict:
+    """The world state at the end of an evolution run (its last sync point)."""
+    header, payload = load_checkpoint(folder)
+    if payload["sync_step"] != header["step"]:
+        raise SystemExit(f"{folder}: the last sync point is not the end of the run")
+    return pickle.loads(payload["sync_state"])
+
+
 def trial(folder: Path, cond: dict, steps: int, seed: int) -> np.ndarray:
-    """Near fraction at every recording interval of one frozen trial."""
+    """Near fraction at every recording interval of one frozen trial.
+
+    ``cond["start"]``: ``fresh`` (a new world, as ``embodied validate``), ``end poses``
+    (a new world whose robots start where the evolution run left them) or ``end state``
+    (the evolution run's own final world, continued without exchange).
+    """
     from embodied.validate import _condition_cfg
 
     run = load_run(folder)
     cfg = _condition_cfg(run.cfg, cond).replace(**{"run.seed": seed, "run.steps": steps})
     sc = run.scenario
-    world = sc.world(cfg)
-    g = run.genomes
-    world.set_genomes(g[np.arange(world.n) % len(g)])
+    start = cond.get("start", "fresh")
+    if start == "fresh":
+        world = sc.world(cfg)
+    else:
+        end = _end_state(folder)
+        arrays = end["arrays"]
+        if start == "end poses":
+            world = sc.world(cfg, pos=arrays["pos"], heading=arrays["heading"])
+        else:
+            world = sc.world(run.cfg)
+            world.load_state_dict(end)
+            world.protocol = NoExchange(world)
+    if start != "end state":
+        g = run.genomes
+        world.set_genomes(g[np.arange(world.n) % len(g)])
     ev = sc.evaluator(cfg)
     out = []
     for t in range(steps):
