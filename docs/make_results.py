@@ -586,6 +586,50 @@ def validation_section(val: dict[str, list]) -> tuple[str, dict[str, tuple]]:
     return "\n".join(lines), ci
 
 
+def gap_section(work: Path) -> str:
+    """The phototaxis validation gap, from ``python docs/validation_gap.py`` (if it ran)."""
+    from embodied.sweep import mean_ci
+
+    path = work / "validation-gap" / "gap.json"
+    if not path.exists():
+        return ""
+    doc = json.loads(path.read_text())
+    lines = [
+        "### Phototaxis: the validation gap",
+        "",
+        "```",
+        f"python docs/validation_gap.py --seeds {len(doc['ends'])} "
+        "--work sweeps/results/validation-gap",
+        "```",
+        "",
+        f"Evolution runs (default phototaxis, {len(doc['ends'])} seeds), near fraction over "
+        f"the last 10 % of the run: {_fmt(*mean_ci(doc['ends']))}. Their final populations, "
+        "frozen (no exchange), 3000-step trials:",
+        "",
+        "| condition | whole trial | last 10 % of the trial |",
+        "|---|---|---|",
+    ]
+    for name, r in doc["rows"].items():
+        lines.append(f"| {name} | {_fmt(*mean_ci(r['whole']))} | {_fmt(*mean_ci(r['last']))} |")
+    lines += ["", GAP_COMMENT.strip(), ""]
+    return "\n".join(lines)
+
+
+GAP_COMMENT = """
+Validation does reproduce the evolution conditions: the run's own final world continued
+without exchange keeps its near fraction (0.40 against 0.40 at the end of evolution),
+and so does a fresh world (fresh sensor gains, controller state, virtual energy and
+noise draws) whose robots start where the run left them. What changes the score is
+the start: from the random start poses of `embodied validate` the same genomes bring only
+0.17 of the robots near the lamp over the trial, 0.22 by its last 30 s. Noise (x0, x2)
+changes nothing, and 5 robots do as well as 20; a robot alone does worse. So evolution
+here selects controllers that keep a robot at the lamp once it is there (PGTA's energy
+accrues, and the genes spread, from the robots near the lamp) more than controllers
+that find the lamp from anywhere: the gap is what evolution selected, not a fault of the
+validation, which is the right test of the second.
+"""
+
+
 @dataclass(frozen=True)
 class Claim:
     """One published claim, where we test it, and how its verdict follows from our numbers."""
@@ -822,6 +866,8 @@ def main(argv: list[str] | None = None) -> int:
                 if val and val["evolved"]:
                     vtext, extra["validation"] = validation_section(val)
                     text = text + "\n" + vtext
+            if e.name == "phototaxis":
+                text = text + "\n" + gap_section(a.work)
             sections.append(text)
         elif e.title in old and not a.only:
             sections.append(

@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--steps", type=int, default=3000, help="validation trial length")
     p.add_argument("--trials", type=int, default=2)
-    p.add_argument("--work", type=Path, default=Path("sweeps/validation-gap"))
+    p.add_argument("--work", type=Path, default=Path("sweeps/results/validation-gap"))
     a = p.parse_args(argv)
     sc = get_scenario("phototaxis")
     rows: dict[str, dict[str, list[float]]] = {}
