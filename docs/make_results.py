@@ -296,7 +296,7 @@ the light, and it was not run here.
     Experiment(
         name="straight_line",
         scenario="straight_line",
-        title="Straight line (ERSim's example): wheel commands evolve to full speed ahead",
+        title="Straight line (ERSim's example): two constant wheel genes",
         conditions={"PGTA": {}, "no exchange": {"exchange.protocol": "none"}},
         metrics={
             "mean_performance": "internal: mean reward",
@@ -308,8 +308,9 @@ the light, and it was not run here.
 ERSim's smallest example (two constant wheel genes, one robot, distance along x) is not a
 published claim; the scenario's docstring expected the population to converge to both
 wheels near +1 within a few thousand steps. It does not: over 5,000 steps the genomes'
-mean distance from (1, 1) goes from 1.29 to 1.13 [0.75, 1.50] with PGTA and stays at
-1.48 without exchange (intervals overlap), and the true ground speed does not change
+mean distance from (1, 1) falls from 1.29 to about 0.9 in the first two minutes with
+PGTA, then drifts back to 1.13 [0.75, 1.50], against 1.48 without exchange (intervals
+overlap), and the true ground speed does not change
 (0.05 m/s). In a 2 x 2 m arena shared by 10 robots, a robot that drives straight at full
 speed reaches a wall within 15 s and then stands against it with its floor sensor
 reading zero speed, so straight and fast earns little more than circling; the internal
