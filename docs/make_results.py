@@ -6,9 +6,15 @@ so the comparison is paired. Run folders go to ``--work`` (default ``sweeps/resu
 ignored by git); running the script again skips finished runs, so an interrupted
 regeneration continues where it stopped. Figures go to ``docs/figures/``.
 
-    python docs/make_results.py                 # everything, about 15 minutes on 2 cores
+    python docs/make_results.py                 # everything: 80 to 90 CPU-minutes
     python docs/make_results.py --only phototaxis --seeds 5
     python docs/make_results.py --report-only   # tables and figures from existing runs
+
+The survival experiment also validates every evolved population frozen (``embodied
+validate``) beside random genomes and the vehicle; the phototaxis section shows the
+validation gap measured by ``python docs/validation_gap.py`` when its ``gap.json`` is in
+``--work``. The table at the top gives one row per published claim, its verdict by the
+rule of its ``_judge_*`` function.
 
 Numbers are means over seeds with 95 % t intervals. "Start" is the first recording
 interval, "end" the mean over the last 10 % of the run.
