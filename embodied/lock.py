@@ -18,9 +18,26 @@ from pathlib import Path
 
 from embodied.config import ConfigError
 
-__all__ = ["LOCK_NAME", "FolderLock"]
+__all__ = ["LOCK_NAME", "FolderLock", "busy"]
 
 LOCK_NAME = ".embodied.lock"
+
+
+def busy(folder: Path) -> str | None:
+    """The process holding ``folder``'s lock (its pid, as the lock file says), or None
+    when no process holds it. Creates nothing: a refusal must leave no trace."""
+    try:
+        fd = os.open(Path(folder) / LOCK_NAME, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        holder = _holder(fd)
+        return None if holder == str(os.getpid()) else holder  # this process's own lock
+    finally:
+        os.close(fd)  # closing drops a shared lock taken just now
+    return None
 
 
 class FolderLock:
@@ -48,11 +65,7 @@ class FolderLock:
             holder = _holder(self._fd)
             os.close(self._fd)
             self._fd = None
-            raise ConfigError(
-                option,
-                str(folder),
-                f"a folder no other process is using (process {holder} holds its lock)",
-            ) from None
+            raise ConfigError(option, str(folder), in_use(holder)) from None
         with contextlib.suppress(OSError):  # the pid is a courtesy for the message above
             os.ftruncate(self._fd, 0)
             os.write(self._fd, f"{os.getpid()}\n".encode())
@@ -72,6 +85,11 @@ class FolderLock:
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+def in_use(holder: str) -> str:
+    """What a folder another process holds is refused with (the allowed-values text)."""
+    return f"a folder no other process is using (process {holder} holds its lock)"
 
 
 def _holder(fd: int) -> str:

@@ -45,7 +45,7 @@ import numpy as np
 
 from embodied.config import Config, ConfigError
 from embodied.exchange import ReceptionLog
-from embodied.lock import LOCK_NAME, FolderLock
+from embodied.lock import LOCK_NAME, FolderLock, busy, in_use
 from embodied.metrics import COLUMNS, population_metrics
 from embodied.snapshots import SnapshotFile, convert_npz, snapshot_dtype
 from embodied.textrows import FLOAT, INT, format_rows, row_template
@@ -215,6 +215,9 @@ class RunFolder:
         return all(f.name == LOCK_NAME for f in self.path.iterdir())
 
     def _refuse_full(self) -> None:
+        holder = busy(self.path)
+        if holder is not None:  # a run is writing there now: --force would not help
+            raise ConfigError("--out", str(self.path), in_use(holder))
         raise ConfigError(
             "--out",
             str(self.path),

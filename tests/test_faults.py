@@ -269,7 +269,12 @@ def test_a_second_process_on_a_folder_in_use_is_refused_before_touching_it(tmp_p
         _wait_locked(out, first)
         _wait_stopped(first)
         before = _contents(out)
-        for cmd in (_cli(out, 800, "--no-rrd", "--force"), _cli(out, 800, "--no-rrd", resume=True)):
+        plain = _cli(out, 800, "--no-rrd")  # the same command again: no --force to suggest
+        for cmd in (
+            plain,
+            _cli(out, 800, "--no-rrd", "--force"),
+            _cli(out, 800, "--no-rrd", resume=True),
+        ):
             r = _run(cmd)
             assert r.returncode == 2, r.stderr
             err = r.stderr.strip()
