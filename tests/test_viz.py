@@ -214,6 +214,9 @@ def test_view_without_recording_is_a_clear_error(tmp_path, capsys):
     assert view_main([str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "no recording.rrd" in err and "--folder" not in err and "RUN" in err
+    assert view_main([str(tmp_path / "nosuch")]) == 2
+    err = capsys.readouterr().err
+    assert "no such file or folder" in err and "--no-rrd" not in err, err
 
 
 def test_an_rrd_file_and_its_parts_are_one_run(tmp_path):

@@ -158,12 +158,12 @@ def view_main(argv: Sequence[str]) -> int:
 def _view(a: argparse.Namespace) -> int:
     files = recordings_of(a.run)
     if not files:
-        what = "no such file or folder" if not a.run.exists() else "no recording.rrd there"
+        if not a.run.exists():
+            what = "no such file or folder"
+        else:
+            what = "no recording.rrd there; was it run with --no-rrd?"
         raise ConfigError(
-            "RUN",
-            str(a.run),
-            f"a run folder holding recording.rrd, or an .rrd file ({what}; "
-            "was it run with --no-rrd?)",
+            "RUN", str(a.run), f"a run folder holding recording.rrd, or an .rrd file ({what})"
         )
     if a.png is not None:
         try:
