@@ -245,3 +245,32 @@ def test_summary_opens_the_recording_given_with_rrd(tmp_path, capsys):
     from viz.cli import recordings_of
 
     assert recordings_of(rrd) == [rrd]
+
+
+def test_gene_series_are_per_step_rates_so_a_short_last_interval_is_no_dip(tmp_path):
+    w = make_world(
+        n=8, **{"run.seed": 2, "record.every": 20, "exchange.rate": 0.8, "exchange.range": 0.3}
+    )
+
+    class Sent:
+        def __init__(self):
+            self.total, self.marks = 0, []
+
+        def on_step(self, world):
+            self.total += world.step_sent
+            if world.step_index % 20 == 0 or world.step_index == 50:
+                self.marks.append(self.total)
+
+    logger, sent = RerunLogger(w, path=tmp_path / "run.rrd"), Sent()
+    w.attach(sent)
+    w.attach(logger)
+    logger.on_start(w)
+    for _ in range(50):
+        w.step()
+    values = list(logger._series["genes/sent"])  # before on_end: steps 20 and 40
+    logger._collect_series(w)  # what on_end adds for the 10-step tail
+    values.append(logger._series["genes/sent"][-1])
+    logger.close()
+    per_interval = np.diff([0, *sent.marks])
+    assert per_interval.min() > 0
+    np.testing.assert_allclose(values, per_interval / np.array([20, 20, 10]))

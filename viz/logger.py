@@ -149,8 +149,8 @@ def blueprint(
     bounds: tuple[float, float, float, float] | None = None, robots: int | None = None
 ) -> rrb.Blueprint:
     """Arena view on the left (framing the arena's bounds), time series on the right, each
-    on an axis that suits it: performance, genes per interval, active robots (0 to
-    ``robots``), mean battery and genetic diversity (fractions, 0 to 1)."""
+    on an axis that suits it: performance, genes per step (each interval's mean), active
+    robots (0 to ``robots``), mean battery and genetic diversity (fractions, 0 to 1)."""
     arena_view = rrb.Spatial2DView(origin="arena", name="arena")
     if bounds is not None:
         x0, y0, x1, y1 = bounds
@@ -167,7 +167,7 @@ def blueprint(
             arena_view,
             rrb.Vertical(
                 _series_view("metrics/performance", "performance"),
-                _series_view("metrics/genes", "genes per interval"),
+                _series_view("metrics/genes", "genes per step"),
                 rrb.Horizontal(
                     _series_view(
                         "metrics/active",
@@ -298,12 +298,12 @@ class RerunLogger:
         self.batch = 10 if self.live is not None else 100
         self._closed = False
         self.frames = 0
-        self.step = 0
+        self.step = self._series_from = world.step_index
 
     # ------------------------------------------------------------------ observer
 
     def on_start(self, world: World) -> None:
-        self.step = world.step_index
+        self.step = self._series_from = world.step_index
         self._log_static(world)
         self._log_constant_parts(world)
         self._frame(world)
@@ -706,9 +706,13 @@ class RerunLogger:
     def _collect_series(self, world: World) -> None:
         row = population_metrics(world, self._sent, 0, self._accepted)
         self._sent = self._accepted = 0
+        # genes as a rate, so a short interval (a run's end, a resume's first) is no dip
+        span = max(1, world.step_index - self._series_from)
+        self._series_from = world.step_index
         self._series_steps.append(world.step_index)
         for path, key in SERIES.items():
-            self._series[path].append(float(row[key]))
+            v = float(row[key])
+            self._series[path].append(v / span if path.startswith("genes/") else v)
         if len(self._series_steps) >= 20:
             self._flush_series()
 
