@@ -38,6 +38,7 @@ class CompileNotice(event.Listener):
         self.depth = 0
         self.count = 0  # top-level kernels compiled
         self.seconds = 0.0  # time spent compiling them
+        self.total = 0.0  # every second spent compiling since this notice began, late ones too
         self._t_start = 0.0
         self._last_line = 0.0
         self._open = False  # a tty line is being updated
@@ -63,6 +64,7 @@ class CompileNotice(event.Listener):
         if self.depth:
             return
         now = time.perf_counter()
+        self.total += now - self._t_start
         if self._late:  # after the report: one line per kernel, e.g. the CSV formatter
             if not self.quiet:
                 self._write(f"{HEADER}: {self._name} in {now - self._t_start:.1f} s")

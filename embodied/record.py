@@ -486,8 +486,11 @@ class Recorder:
         error: str | None = None,
         extra: dict[str, Any] | None = None,
     ) -> dict[str, Any]:
-        """What :meth:`write_summary` writes."""
+        """What :meth:`write_summary` writes. ``steps_per_second`` leaves out the time
+        spent compiling kernels (``extra["compile_time_s"]``, a first run's cost), so it
+        is the stepping rate whatever the numba cache held."""
         steps_run = world.step_index - self._start_step
+        stepping = wall - float((extra or {}).get("compile_time_s") or 0.0)
         first, last = self.first_row, self.last_row
         return {
             "status": status,
@@ -495,7 +498,7 @@ class Recorder:
             "steps_this_session": steps_run,
             "robots": world.n,
             "wall_time_s": round(wall, 3),
-            "steps_per_second": round(steps_run / wall, 1) if wall > 0 else None,
+            "steps_per_second": round(steps_run / stepping, 1) if stepping > 0 else None,
             "first_interval": first,
             "last_interval": last,
             "genes_sent": world.total_sent,

@@ -248,7 +248,7 @@ def _run_locked(
     for obs in observers:
         world.attach(obs)
     status, error, code = "completed", None, 0
-    t0 = time.perf_counter()
+    t0, compiled0 = time.perf_counter(), notice.total
     every = cfg.record.checkpoint_every
     try:
         for obs in observers:
@@ -289,6 +289,7 @@ def _run_locked(
     extra = {
         "scenario": scenario.name,
         "recording": str(logger.path) if logger and logger.path else None,
+        "compile_time_s": round(notice.total - compiled0, 3),
     }
     summary = _write_summary(recorder, world, status, wall, error, extra)
     if summary["status"] != status:  # the summary could not be written
@@ -526,6 +527,8 @@ def _report(
         f"{scenario.name} {status}: {world.step_index:,} steps, {world.n} robots, "
         f"{summary['wall_time_s']:.1f} s" + (f" ({rate:,.0f} steps/s)" if rate else "")
     ]
+    if summary.get("compile_time_s", 0) >= 0.5:
+        lines[0] += f", {summary['compile_time_s']:.1f} s of it compiling kernels (once)"
     if first and last:
         lines.append(
             f"  mean performance: {first['mean_performance']:.3f} in the first "

@@ -21,6 +21,7 @@ from embodied.progress import Progress
 from embodied.scenario import get_scenario
 from embodied.snapshots import load_genomes
 from embodied.sweep import _extract, read_sweep_file, sweep_main
+from tests.conftest import make_world
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -290,6 +291,7 @@ def test_compile_notice_reports_a_compilation_and_nothing_when_cached():
         fresh(np.ones((2, 2, 2)))  # after the report: a line of its own
     lines = stream.getvalue().splitlines()
     assert lines[-1].startswith(f"{HEADER}: test_first_hour.fresh in "), lines
+    assert notice.total > 0  # the late kernel counts in the run's compile time too
     stream = io.StringIO()
     with CompileNotice(stream=stream, quiet=True):
         nb.njit(lambda x: x + 3)(1.0)
@@ -314,3 +316,15 @@ def test_readme_survival_key_changes_the_run(tmp_path):
     a = finals[("exchange.medea.sigma_init", 0.05)]
     b = finals[("exchange.medea.sigma_init", 0.1)]
     assert not np.array_equal(a, b)  # the README's key has an effect
+
+
+def test_steps_per_second_leaves_out_the_compile_time(tmp_path):
+    # a first run's rate counted numba's compile in (issue 19's newcomer saw 160 steps/s)
+    from embodied.record import Recorder, RunFolder
+
+    w = make_world(4)
+    w.run(10)
+    rec = Recorder(RunFolder(tmp_path / "run"), w.cfg, meta={})
+    s = rec.summary(w, "completed", 2.0, extra={"compile_time_s": 1.5})
+    assert s["steps_per_second"] == 20.0 and s["wall_time_s"] == 2.0
+    assert rec.summary(w, "completed", 2.0)["steps_per_second"] == 5.0
