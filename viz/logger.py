@@ -122,11 +122,10 @@ def _hsv(h: np.ndarray, s: float, v: float) -> np.ndarray:
     return np.column_stack([rgb * 255, np.full(len(h), 255)]).astype(np.uint8)
 
 
-def _series_view(
-    origin: str, name: str, contents: Any = None, y: Any = None, legend: str = "LeftTop"
-) -> Any:
+def _series_view(origin: str, name: str, contents: Any = None, y: Any = None) -> Any:
     """A time series over the whole run (rerun's default follows ~1,000 steps around the
-    time cursor), optionally on a fixed y range."""
+    time cursor), optionally on a fixed y range. No legend box, which sat on the curves
+    whichever corner it took: the view's name says which colour is which."""
     whole = rr.TimeRange(
         start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
     )
@@ -141,7 +140,7 @@ def _series_view(
                 "step", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
             )
         ],
-        plot_legend=rrb.PlotLegend(corner=legend),
+        plot_legend=rrb.PlotLegend(visible=False),
     )
 
 
@@ -150,7 +149,7 @@ def blueprint(
 ) -> rrb.Blueprint:
     """Arena view on the left (framing the arena's bounds), time series on the right, each
     on an axis that suits it: performance, genes per step (each interval's mean), active
-    robots (0 to ``robots``), mean battery and genetic diversity (fractions, 0 to 1)."""
+    robots (0 to ``robots``), mean battery and genetic diversity (each 0 to 1)."""
     arena_view = rrb.Spatial2DView(origin="arena", name="arena")
     if bounds is not None:
         x0, y0, x1, y1 = bounds
@@ -166,22 +165,16 @@ def blueprint(
         rrb.Horizontal(
             arena_view,
             rrb.Vertical(
-                _series_view("metrics/performance", "performance"),
-                _series_view("metrics/genes", "genes per step"),
+                _series_view("metrics/performance", "performance: max green, mean blue, min red"),
+                _series_view("metrics/genes", "genes per step: sent blue, accepted pink"),
                 rrb.Horizontal(
                     _series_view(
                         "metrics/active",
-                        "active robots",
+                        "active",
                         y=(0.0, float(robots) * 1.05) if robots else None,
-                        legend="LeftBottom",  # the line sits near the top
                     ),
-                    _series_view(
-                        "metrics",
-                        "battery and diversity",
-                        contents=["metrics/battery", "metrics/diversity"],
-                        y=(0.0, 1.05),
-                        legend="LeftBottom",
-                    ),
+                    _series_view("metrics/battery", "battery", y=(0.0, 1.05)),
+                    _series_view("metrics/diversity", "diversity", y=(0.0, 1.05)),
                 ),
             ),
             column_shares=[3, 2],
