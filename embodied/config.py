@@ -459,6 +459,11 @@ def _to_plain(obj: Any) -> Any:
     return obj
 
 
+def _num(x: float) -> str:
+    """A bound as a user types it: integers in full (no 9.22337e+18), floats short."""
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
 def _allowed_text(meta: Mapping[str, Any], tp: Any) -> str:
     if meta.get("choices"):
         return "one of " + ", ".join(meta["choices"])
@@ -469,8 +474,8 @@ def _allowed_text(meta: Mapping[str, Any], tp: Any) -> str:
         return f"a finite {kind}{unit}"
     left = "(" if meta.get("lo_open") else "["
     right = ")" if meta.get("hi_open") else "]"
-    lo_s = "-inf" if lo is None else f"{lo:g}"
-    hi_s = "inf" if hi is None else f"{hi:g}"
+    lo_s = "-inf" if lo is None else _num(lo)
+    hi_s = "inf" if hi is None else _num(hi)
     art = "an" if kind[0] in "aeiou" else "a"
     if lo is not None and hi is None:
         op = ">" if meta.get("lo_open") else ">="
@@ -559,9 +564,12 @@ def _build_section(cls: type, data: Mapping[str, Any], prefix: str, base: Any | 
     names = {f.name for f in dataclasses.fields(cls)}
     for k in data:
         if k not in names:
-            raise ConfigError(
-                f"{prefix}{k}", data[k], "unknown key; known keys: " + ", ".join(sorted(names))
-            )
+            key, value = f"{prefix}{k}", data[k]
+            while isinstance(value, Mapping) and len(value) == 1:  # the key as typed
+                ((sub, value),) = value.items()
+                key += f".{sub}"
+            what = "unknown key" if key == f"{prefix}{k}" else f"unknown key (no {prefix}{k})"
+            raise ConfigError(key, value, f"{what}; known keys: " + ", ".join(sorted(names)))
     values: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
         tp = hints[f.name]

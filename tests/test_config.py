@@ -41,6 +41,8 @@ def test_defaults_are_valid_and_frozen():
         ("exchange.line_of_sight", "maybe", "true or false"),
         ("exchange.colour", 1, "unknown key"),
         ("nosuch.key", 1, "unknown key"),
+        ("nosuch.key", 1, "nosuch.key = 1"),  # the key as typed, not {"key": 1}
+        ("run.seed", -1, "[0, 9223372036854775807]"),  # integer bounds in full
         ("robot.ir_angles", [0.0, 9.0], "robot.ir_angles"),
         ("controller.inputs", ["ir", "ir"], "at most once"),
         ("robot.wheel_base", 0.5, "body diameter"),
