@@ -38,7 +38,7 @@ import traceback
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -280,15 +280,28 @@ def _connect_ray(address: str | None) -> Any:
                 "a ray:// address needs Ray's client: pip install 'ray[client]' "
                 "(the [ray] extra includes it)",
             ) from None
-    try:
-        ray.init(address=address, **kwargs)
-    except Exception as exc:  # ConnectionError, ValueError, grpc errors: all one line
-        where = address or "a new local Ray"
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(
-            "--address", where, f"a reachable Ray cluster (connecting failed: {msg})"
-        ) from None
-    return ray
+    # Ray's client server starts a Python process per client, and on a loaded machine the
+    # first start can miss its deadline ("Initialization failure from server"): try again
+    tries = 3 if address is not None and address.startswith("ray://") else 1
+    for attempt in range(tries):
+        try:
+            ray.init(address=address, **kwargs)
+            return ray
+        except Exception as exc:  # ConnectionError, ValueError, grpc errors: all one line
+            if attempt + 1 < tries and "Initialization failure" in str(exc):
+                time.sleep(2.0)
+                continue
+            _ray_refused(address, exc)
+    raise AssertionError("unreachable")  # every try returns or raises
+
+
+def _ray_refused(address: str | None, exc: Exception) -> NoReturn:
+    """The one-line error for a Ray that could not be reached."""
+    where = address or "a new local Ray"
+    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    raise ConfigError(
+        "--address", where, f"a reachable Ray cluster (connecting failed: {msg})"
+    ) from None
 
 
 def run_sweep(
