@@ -138,15 +138,21 @@ def read_checkpoint(path: Path) -> tuple[dict[str, Any], bytes]:
     return header, data
 
 
-def load_checkpoint(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+def load_checkpoint(
+    folder: Path, check: Any = None, action: str = "using"
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """The newest valid checkpoint of a run folder: (header, payload).
 
-    Falls back to ``checkpoint.pkl.prev`` when the current file is missing or damaged
-    (a run killed while writing) and says so on stderr; raises :class:`CheckpointError`
-    if neither is valid. A resume uses :func:`embodied.resume.choose`, which also checks
-    the run's identity and data files.
+    Falls back to ``checkpoint.pkl.prev`` when the current file is missing, damaged (a
+    run killed while writing) or refused by ``check(path, header, payload) -> problem or
+    None``, and says so on stderr (``warning: ...; <action> checkpoint.pkl.prev ...``);
+    ``check`` may also raise to refuse outright. A resume passes the run's identity and
+    data-file checks (:func:`embodied.resume.choose`).
+
+    Raises:
+        CheckpointError: no checkpoint passes (the first one's problem), or none exists.
     """
-    errors = []
+    problems: list[CheckpointError] = []
     for name in ("checkpoint.pkl", "checkpoint.pkl.prev"):
         path = folder / name
         if not path.exists():
@@ -154,13 +160,22 @@ def load_checkpoint(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
         try:
             header, data = read_checkpoint(path)
         except CheckpointError as exc:
-            errors.append(exc)
+            problems.append(exc)
             continue
-        for exc in errors:
-            print(f"warning: {exc}; using {name} (step {header['step']})", file=sys.stderr)
-        return header, pickle.loads(data)
-    if errors:
-        raise errors[0]
+        payload = pickle.loads(data)
+        problem = check(path, header, payload) if check is not None else None
+        if problem is not None:
+            problems.append(CheckpointError(path, problem))
+            continue
+        for earlier in problems:
+            print(
+                f"warning: {earlier}; {action} {name} (step {header['step']}) instead",
+                file=sys.stderr,
+                flush=True,
+            )
+        return header, payload
+    if problems:
+        raise problems[0]
     raise CheckpointError(
         folder / "checkpoint.pkl",
         "a run folder with a checkpoint (this one has none: its run stopped before its "

@@ -23,20 +23,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import pickle
-import sys
 from pathlib import Path
 from typing import Any
 
-from embodied.checkpoint import CheckpointError, read_checkpoint
+from embodied.checkpoint import CheckpointError, load_checkpoint
 from embodied.config import Config
 
 __all__ = ["choose", "identity", "version_differences"]
-
-_NO_CHECKPOINT = (
-    "a run folder with a checkpoint (this one has none: its run stopped before its first "
-    "checkpoint; start it again with --out {folder} --force)"
-)
 
 
 def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -105,17 +98,8 @@ def choose(
     Raises:
         CheckpointError: no checkpoint passes, or one belongs to another run.
     """
-    problems: list[CheckpointError] = []
-    for name in ("checkpoint.pkl", "checkpoint.pkl.prev"):
-        path = folder / name
-        if not path.exists():
-            continue
-        try:
-            header, data = read_checkpoint(path)
-        except CheckpointError as exc:
-            problems.append(exc)
-            continue
-        payload = pickle.loads(data)
+
+    def check(path: Path, header: dict[str, Any], payload: dict[str, Any]) -> str | None:
         found = payload.get("identity")
         if found is None and payload.get("scenario", expected["scenario"]) != expected["scenario"]:
             found = {**expected, "scenario": payload["scenario"]}  # a format 5 or older one
@@ -124,21 +108,11 @@ def choose(
             if wrong is not None:
                 raise CheckpointError(path, wrong)
         problem = verify(payload["recorder"])
-        if problem is not None:
-            problems.append(
-                CheckpointError(path, f"a checkpoint whose files are intact (it needs {problem})")
-            )
-            continue
-        for earlier in problems:
-            print(
-                f"warning: {earlier}; resuming from {name} (step {header['step']}) instead",
-                file=sys.stderr,
-                flush=True,
-            )
-        return header, payload
-    if problems:
-        raise problems[0]
-    raise CheckpointError(folder / "checkpoint.pkl", _NO_CHECKPOINT.format(folder=folder))
+        return (
+            None if problem is None else f"a checkpoint whose files are intact (it needs {problem})"
+        )
+
+    return load_checkpoint(folder, check, action="resuming from")
 
 
 def version_differences(config_doc: dict[str, Any]) -> str:
