@@ -124,6 +124,15 @@ OTHER_CASES: dict[str, tuple[str, dict[str, Any]]] = {
             "task.fitness": "local_light_drive",
         },
     ),
+    "survival:stations-run-empty": (
+        "survival",
+        {
+            "task.station_reserve": 20.0,
+            "task.station_regrow": 2.0,
+            "energy.initial": 0.3,
+            "exchange.medea.lifetime": 40,
+        },
+    ),
 }
 
 

@@ -1153,50 +1153,58 @@ def _judge_phototaxis(st, dv, ex):
 SURVIVAL_RISES = ("external_on_station_fraction", "external_time_alive_s")
 
 
-def _judge_survival(st, dv, ex):
-    """Item 2's bars: on-station fraction and time alive (all robots) rise, first tenth
-    to last, with non-overlapping intervals; frozen evolved genomes keep more robots
-    alive than random genomes (paired interval above 0) and than the vehicle."""
-    s0, s1 = st["mEDEA"]["external_on_station_fraction"]
-    t0, t1 = st["mEDEA"]["external_time_alive_s"]
-    a0, a1 = st["mEDEA"]["external_alive_fraction"]
-    num = (
-        f"alive {_fmt(*a0)} -> {_fmt(*a1)}; on station {_fmt(*s0)} -> {_fmt(*s1)}; "
-        f"time alive {_fmt(*t0)} -> {_fmt(*t1)} s"
-    )
-    rises = [s1[1] > s0[2], t1[1] > t0[2]]
-    paired = [dv.get(f"rise of {m}", {}).get("mEDEA") for m in SURVIVAL_RISES]
-    if all(paired):
-        num += "; paired rises " + ", ".join(_fmt(*p[1]) for p in paired)
-    val = ex.get("validation")
-    beats = None
-    if val:
-        e, r, b = val["evolved"][0], val["random"][0], val["baseline"][0]
-        d = val["evolved - random"][0]
-        num += (
-            f"; frozen alive {_fmt(*e)} vs random {_fmt(*r)} (paired difference "
-            f"{_fmt(*d)}), vehicle {_fmt(*b)}"
+def _judge_stations(condition: str = "mEDEA", validation: str = "validation"):
+    """Item 2's bars for survival condition ``condition`` (``ex[validation]`` its frozen
+    genomes): on-station fraction and time alive (all robots) rise, first tenth to last,
+    with non-overlapping intervals; frozen evolved genomes keep more robots alive than
+    random genomes (paired interval above 0) and than the vehicle."""
+
+    def judge(st, dv, ex):
+        s0, s1 = st[condition]["external_on_station_fraction"]
+        t0, t1 = st[condition]["external_time_alive_s"]
+        a0, a1 = st[condition]["external_alive_fraction"]
+        num = (
+            f"alive {_fmt(*a0)} -> {_fmt(*a1)}; on station {_fmt(*s0)} -> {_fmt(*s1)}; "
+            f"time alive {_fmt(*t0)} -> {_fmt(*t1)} s"
         )
-        beats = d[1] > 0 and e[1] > b[2]
-    persists = a1[1] > 0
-    if persists and all(rises) and beats:
-        return (
-            num,
-            "reproduced: persists; station use and time alive evolve; frozen genomes beat "
-            "random ones and the vehicle",
-        )
-    why = []
-    if not rises[0]:
-        why.append("on-station fraction does not rise clearly")
-    if not rises[1]:
-        why.append("time alive does not rise clearly")
-    if beats is False:
-        why.append("frozen genomes not clearly better than random and the vehicle")
-    alive_rises = a1[1] > a0[2]
-    if alive_rises:
-        why.insert(0, "the alive fraction rises clearly")
-    verdict = "partly" if persists and (alive_rises or any(rises) or beats) else "not reproduced"
-    return num, f"{verdict}: " + "; ".join(why)
+        rises = [s1[1] > s0[2], t1[1] > t0[2]]
+        paired = [dv.get(f"rise of {m}", {}).get(condition) for m in SURVIVAL_RISES]
+        if all(paired):
+            num += "; paired rises " + ", ".join(_fmt(*p[1]) for p in paired)
+        val = ex.get(validation)
+        beats = None
+        if val:
+            e, r, b = val["evolved"][0], val["random"][0], val["baseline"][0]
+            d = val["evolved - random"][0]
+            num += (
+                f"; frozen alive {_fmt(*e)} vs random {_fmt(*r)} (paired difference "
+                f"{_fmt(*d)}), vehicle {_fmt(*b)}"
+            )
+            beats = d[1] > 0 and e[1] > b[2]
+        persists = a1[1] > 0
+        if persists and all(rises) and beats:
+            return (
+                num,
+                "reproduced: persists; station use and time alive evolve; frozen genomes "
+                "beat random ones and the vehicle",
+            )
+        why = []
+        if not rises[0]:
+            why.append("on-station fraction does not rise clearly")
+        if not rises[1]:
+            why.append("time alive does not rise clearly")
+        if beats is False:
+            why.append("frozen genomes not clearly better than random and the vehicle")
+        alive_rises = a1[1] > a0[2]
+        if alive_rises:
+            why.insert(0, "the alive fraction rises clearly")
+        met = persists and (alive_rises or any(rises) or beats)
+        return num, ("partly" if met else "not reproduced") + ": " + "; ".join(why)
+
+    return judge
+
+
+_judge_survival = _judge_stations()
 
 
 SURVIVAL_FOOD_RISES = ("external_harvest_per_robot_min", "external_time_alive_s")

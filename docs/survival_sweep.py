@@ -110,7 +110,7 @@ def _frozen(folder: Path, run: dict) -> tuple[float, float] | None:
     return out[0], out[1]
 
 
-def cell_stats(folder: Path) -> dict[str, Any] | None:
+def cell_stats(folder: Path, metrics: dict[str, str] | None = None) -> dict[str, Any] | None:
     """Per metric (first tenth, last tenth) intervals, the frozen comparison, CPU time."""
     from embodied.sweep import mean_ci, read_metrics
 
@@ -126,7 +126,7 @@ def cell_stats(folder: Path) -> dict[str, Any] | None:
         with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
             cpu += json.loads((folder / r["folder"] / "summary.json").read_text())["wall_time_s"]
     st: dict[str, Any] = {"n": len(runs), "cpu": cpu}
-    for m in METRICS:
+    for m in METRICS if metrics is None else metrics:
         st[m] = (
             mean_ci([tenth_mean(r, m, last=False) for r in runs]),
             mean_ci([tenth_mean(r, m) for r in runs]),
@@ -149,12 +149,29 @@ def bars(st: dict[str, Any]) -> list[bool]:
     return met
 
 
-def report(work: Path, docs: Path) -> str | None:
-    """Write docs/survival-sweep.md; return the chosen cell's label."""
+def _settings(over: dict[str, Any]) -> str:
+    return f"rate {over[RATE]:g}, capacity {over[CAP]}, lifetime {over[LIFE]}"
+
+
+def report(
+    work: Path,
+    docs: Path,
+    cells: dict[str, dict[str, Any]] | None = None,
+    page: str = "survival-sweep.md",
+    header: str | None = None,
+    notes: str | None = None,
+    settings: Any = _settings,
+    metrics: dict[str, str] | None = None,
+) -> str | None:
+    """Write docs/survival-sweep.md (or ``page``, for another set of ``cells``, with its
+    own ``header``, ``notes``, settings column and ``metrics``); return the chosen
+    cell's label."""
     from embodied.config import flatten
     from embodied.scenario import get_scenario
 
-    stats = {label: cell_stats(work / slug(label)) for label in CELLS}
+    cells = CELLS if cells is None else cells
+    metrics = METRICS if metrics is None else metrics
+    stats = {label: cell_stats(work / slug(label), metrics) for label in cells}
     stats = {k: v for k, v in stats.items() if v}
     if not stats:
         return None
@@ -169,18 +186,17 @@ def report(work: Path, docs: Path) -> str | None:
     cpu = sum(st["cpu"] for st in stats.values())
     steps = get_scenario("survival").defaults["run.steps"]
     lines = [
-        HEADER.format(stamp=time.strftime("%Y-%m-%d"), trial=TRIAL_STEPS),
+        (header or HEADER).format(stamp=time.strftime("%Y-%m-%d"), trial=TRIAL_STEPS),
         f"{seeds} seeds per cell, {steps} steps per run, {cpu / 60:.0f} CPU-minutes of "
         "evolution (validation not counted). Each cell: first tenth -> last tenth of the run.",
         "",
-        "| cell | settings | n | " + " | ".join(f"`{m}` ({t})" for m, t in METRICS.items()),
+        "| cell | settings | n | " + " | ".join(f"`{m}` ({t})" for m, t in metrics.items()),
     ]
     lines[-1] += " | frozen alive: evolved | random | evolved - random | bars met |"
-    lines.append("|---|---|---|" + "---|" * (len(METRICS) + 4))
+    lines.append("|---|---|---|" + "---|" * (len(metrics) + 4))
     for label, st in stats.items():
-        over = CELLS[label]
-        sets = f"rate {over[RATE]:g}, capacity {over[CAP]}, lifetime {over[LIFE]}"
-        vals = [f"{_fmt(*st[m][0])} -> {_fmt(*st[m][1])}" for m in METRICS]
+        sets = settings(cells[label])
+        vals = [f"{_fmt(*st[m][0])} -> {_fmt(*st[m][1])}" for m in metrics]
         for k in ("evolved", "random", "diff"):
             vals.append(_fmt(*st[k]) if k in st else "n/a")
         vals.append(f"{sum(bars(st))} of 3")
@@ -188,7 +204,7 @@ def report(work: Path, docs: Path) -> str | None:
         lines.append(f"| {label}{mark} | {sets} | {st['n']} | " + " | ".join(vals) + " |")
     lines.append("")
     flat = flatten(get_scenario("survival").config({}))
-    chosen = CELLS[best]
+    chosen = cells[best]
     same = all(flat[k] == v for k, v in chosen.items())
     lines.append(
         f"Chosen by the rule: **{best}**. "
@@ -201,10 +217,10 @@ def report(work: Path, docs: Path) -> str | None:
         )
     )
     lines.append("")
-    lines.append(NOTES.strip())
+    lines.append((NOTES if notes is None else notes).strip())
     lines.append("")
     docs.mkdir(parents=True, exist_ok=True)
-    (docs / "survival-sweep.md").write_text("\n".join(lines))
+    (docs / page).write_text("\n".join(lines))
     return best
 
 
@@ -284,24 +300,27 @@ because in the first generations the survivors are mostly the parked random geno
 """
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, work: str = "survival-env", **page: Any) -> int:
+    """The command line; ``work`` names the default work folder under sweeps/ and
+    ``page`` holds :func:`report`'s keywords for another set of cells."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--work", type=Path, default=ROOT / "sweeps" / "survival-env")
+    p.add_argument("--work", type=Path, default=ROOT / "sweeps" / work)
     p.add_argument("--steps", type=int, help="override run.steps (quick checks only)")
     p.add_argument("--report-only", action="store_true")
-    p.add_argument("--docs", type=Path, default=DOCS, help="where survival-sweep.md goes")
+    p.add_argument("--docs", type=Path, default=DOCS, help="where the page goes")
     p.add_argument("--quiet", action="store_true")
     a = p.parse_args(argv)
+    cells = page.get("cells", CELLS)
     if not a.report_only:
-        for out in run_cells("survival", CELLS, a.work, a.seeds, a.workers, a.steps, a.quiet):
+        for out in run_cells("survival", cells, a.work, a.seeds, a.workers, a.steps, a.quiet):
             validate_cell(out, a.steps and min(a.steps, 300), a.quiet)
-    best = report(a.work, a.docs)
+    best = report(a.work, a.docs, **page)
     if best is None:
         print("no finished cells", file=sys.stderr)
         return 1
-    print(f"chosen {best}; wrote {a.docs / 'survival-sweep.md'}")
+    print(f"chosen {best}; wrote {a.docs / page.get('page', 'survival-sweep.md')}")
     return 0
 
 

@@ -204,13 +204,21 @@ class PoweredFloor:
 
 @dataclass(frozen=True)
 class ChargingStation:
-    """Round charging pad: ``rate`` per second to at most ``capacity`` robots at once."""
+    """Round charging pad: ``rate`` per second to at most ``capacity`` robots at once.
+
+    ``reserve`` is the battery charge a full station holds (``inf``: it never empties, the
+    default). A station that has given all of it goes dark for ``regrow`` seconds, then
+    is full again: the energy points of Bredeche & Montanier (PPSN 2010) that are
+    consumed and reappear, at a fixed place that a landmark sensor can find.
+    """
 
     center: Point
     radius: float
     rate: float = 5.0
     capacity: int = 1
     grey: float = 0.2
+    reserve: float = math.inf
+    regrow: float = 0.0
 
     @property
     def shape(self) -> Circle:
@@ -336,6 +344,10 @@ class Arena:
                     raise ConfigError(f"arena.zones[{i}].capacity", z.capacity, "an integer >= 1")
                 if not (z.radius > 0 and z.rate >= 0):
                     raise ConfigError(f"arena.zones[{i}]", z, "radius > 0 m and rate >= 0")
+                if not z.reserve > 0:
+                    raise ConfigError(f"arena.zones[{i}].reserve", z.reserve, "a number > 0 or inf")
+                if not 0 <= z.regrow < math.inf:
+                    raise ConfigError(f"arena.zones[{i}].regrow", z.regrow, "a number >= 0 s")
             if not 0.0 <= z.grey <= 1.0:
                 raise ConfigError(f"arena.zones[{i}].grey", z.grey, "a grey level in [0, 1]")
 

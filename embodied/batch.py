@@ -158,9 +158,13 @@ def _room_walls(arena: Arena, dx: float, dy: float) -> list[Wall]:
 
 
 def separation(cfg: Config) -> float:
-    """Free floor between two rooms: more than any ray, message or light reaches across
-    a wall (the walls stop rays and light; the gap stops messages without line of sight)."""
-    return 2.0 * max(cfg.exchange.range, cfg.sensors.ir.range, 0.1) + 4.0 * cfg.robot.radius
+    """Free floor between two rooms: more than any ray, message, light or station sensor
+    reaches across a wall (the walls stop rays and light; the gap stops messages without
+    line of sight and the station sensor, which needs none)."""
+    reach = max(cfg.exchange.range, cfg.sensors.ir.range, 0.1)
+    if "station" in cfg.controller.inputs:
+        reach = max(reach, cfg.sensors.station.range)
+    return 2.0 * reach + 4.0 * cfg.robot.radius
 
 
 def tile_arena(arena: Arena, k: int, gap: float) -> tuple[Arena, np.ndarray, np.ndarray]:

@@ -144,7 +144,8 @@ FIELDS: dict[type, tuple[str, ...]] = {
     ),
     FloorArrays: (
         "shape", "par", "poly_start", "poly", "zone_grey", "kind", "station_of_zone",
-        "base_grey", "station_capacity", "station_rate", "station_load", "energy_on", "dt",
+        "base_grey", "station_capacity", "station_rate", "station_load", "station_reserve",
+        "station_full", "station_regrow", "station_dark", "energy_on", "dt",
         "capacity", "idle_drain", "motor_drain", "message_drain", "powered_rate",
         "revive_level", "room_zones",
     ),

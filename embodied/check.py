@@ -28,6 +28,8 @@ def state_hash(world: World) -> str:
     """SHA-256 of every state array, the scenario's processes' included, bit for bit."""
     h = hashlib.sha256()
     named = [(name, getattr(world, name)) for name in World.STATE_ARRAYS]
+    if world.floor.stations_limited:  # absent otherwise, so that older hashes still hold
+        named += [("station_reserve", world.station_reserve), ("station_dark", world.station_dark)]
     for k, proc in enumerate(world.processes):
         named += [(f"process{k}.{key}", v) for key, v in sorted(proc.state_dict().items())]
     for name, value in named:
@@ -46,7 +48,8 @@ def check_invariants(world: World, overlap_tolerance: float = 0.002) -> None:
     tolerance) and not overlapping each other by more than ``overlap_tolerance`` metres;
     batteries in [0, capacity]; performance in [0, 1]; genes within their bounds (and,
     for NEAT genomes, a well-formed graph);
-    commands in [-1, 1]; no charging station serving more robots than its capacity.
+    commands in [-1, 1]; no charging station serving more robots than its capacity or
+    holding more than its full reserve.
     """
     n, g = world.n, world.genome.shape[1]
     expect = {
@@ -96,6 +99,14 @@ def check_invariants(world: World, overlap_tolerance: float = 0.002) -> None:
             raise CheckError(
                 f"station {k} charges {load[k]} robots, capacity "
                 f"{world.floor.station_capacity[k]} (step {world.step_index})"
+            )
+        r = world.station_reserve
+        bad = ~((r >= 0) & (r <= world.floor.station_full))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise CheckError(
+                f"station {k} holds {r[k]}, outside [0, {world.floor.station_full[k]}] "
+                f"(step {world.step_index})"
             )
 
 

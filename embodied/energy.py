@@ -10,6 +10,10 @@ Per robot and per step of length dt:
   station's ``capacity`` slots. A robot keeps its slot while it stays inside; free slots go
   to newcomers in index order starting at a random robot each step, so no robot is
   favoured.
+* a station with a finite reserve gives only what it holds, and loses what the batteries
+  take up; once empty it is dark for its ``regrow`` seconds and gives nothing, then is
+  full again (:class:`~embodied.arena.ChargingStation`). Robots are served from the
+  step's random start robot on, so a station that runs empty mid-step favours no index.
 * the charge stays in [0, capacity]; at 0 the robot is disabled (no motion, no sending)
   until it is charged back to ``revive_level * capacity``.
 """
@@ -33,8 +37,11 @@ def energy_step(rb, fl, start):  # pragma: no cover
             ``charging_slot`` (station whose slot the robot holds, -1 for none) and
             ``alive`` (robots that moved and could send this step; on return
             ``enabled & active``).
-        fl: the floor bundle: station capacities and rates, the battery parameters, and
-            ``station_load`` (K,), robots charging at each station after this step.
+        fl: the floor bundle: station capacities, rates, full reserves and regrow
+            times, the battery parameters; updated in place: ``station_load`` (K,),
+            robots charging at each station after this step, ``station_reserve`` (K,),
+            charge each station still holds, and ``station_dark`` (K,), seconds until an
+            emptied station is full again.
         start: robot index where this step's slot assignment begins.
     """
     battery, enabled, alive, active = rb.battery, rb.enabled, rb.alive, rb.active
@@ -44,6 +51,12 @@ def energy_step(rb, fl, start):  # pragma: no cover
     dt, capacity, revive_level = fl.dt, fl.capacity, fl.revive_level
     idle_drain, motor_drain, message_drain = fl.idle_drain, fl.motor_drain, fl.message_drain
     powered_rate = fl.powered_rate
+    reserve, full, regrow, dark = (
+        fl.station_reserve,
+        fl.station_full,
+        fl.station_regrow,
+        fl.station_dark,
+    )
     n = battery.shape[0]
     k = station_capacity.shape[0]
     for s in range(k):
@@ -60,7 +73,8 @@ def energy_step(rb, fl, start):  # pragma: no cover
             slot[i] = s
             charging_out[s] += 1
     revive = revive_level * capacity
-    for i in range(n):
+    for j in range(n):
+        i = (start + j) % n
         b = battery[i]
         if alive[i]:
             effort = 0.5 * (abs(commands[i, 0]) + abs(commands[i, 1]))
@@ -68,8 +82,15 @@ def energy_step(rb, fl, start):  # pragma: no cover
         b -= message_drain * sent[i]
         if powered[i]:
             b += powered_rate * dt
-        if slot[i] >= 0:
-            b += station_rate[slot[i]] * dt
+        s = slot[i]
+        if s >= 0 and reserve[s] > 0.0:
+            give = min(station_rate[s] * dt, reserve[s])
+            if b + give > capacity:
+                give = max(0.0, capacity - b)
+                b = capacity
+            else:
+                b += give
+            reserve[s] = max(0.0, reserve[s] - give)
         if b == b:  # keep NaN visible to the numerical guard
             b = min(capacity, max(0.0, b))
         battery[i] = b
@@ -78,3 +99,14 @@ def energy_step(rb, fl, start):  # pragma: no cover
         elif not enabled[i] and b >= revive:
             enabled[i] = True
         alive[i] = enabled[i] and active[i]
+    for s in range(k):
+        if dark[s] > 0.0:
+            dark[s] -= dt
+            if dark[s] <= 0.0:
+                dark[s] = 0.0
+                reserve[s] = full[s]
+        elif reserve[s] <= 0.0:
+            if regrow[s] > 0.0:
+                dark[s] = regrow[s]
+            else:
+                reserve[s] = full[s]

@@ -58,6 +58,8 @@ class Floor:
         self.stations = tuple(stations)
         self.station_capacity = np.array([s.capacity for s in stations], dtype=np.int64)
         self.station_rate = np.array([s.rate for s in stations], dtype=np.float64)
+        self.station_full = np.array([s.reserve for s in stations], dtype=np.float64)
+        self.station_regrow = np.array([s.regrow for s in stations], dtype=np.float64)
         self.station_center = np.array([s.center for s in stations], dtype=np.float64).reshape(
             -1, 2
         )
@@ -68,6 +70,11 @@ class Floor:
     @property
     def n_stations(self) -> int:
         return len(self.stations)
+
+    @property
+    def stations_limited(self) -> bool:
+        """True if some station holds a finite reserve (it can run empty)."""
+        return bool(np.isfinite(self.station_full).any())
 
     def under(
         self, pos: np.ndarray, grey: np.ndarray, powered: np.ndarray, station: np.ndarray

@@ -280,6 +280,8 @@ class World:
         self.alive = self.enabled & self.active
         self.charging_slot = np.full(n, -1, dtype=np.int64)
         self.station_load = np.zeros(self.floor.n_stations, dtype=np.int64)
+        self.station_reserve = self.floor.station_full.copy()
+        self.station_dark = np.zeros(self.floor.n_stations)
         self.grey = np.zeros(n)
         self.powered = np.zeros(n, dtype=bool)
         self.station = np.full(n, -1, dtype=np.int64)
@@ -379,6 +381,10 @@ class World:
             station_capacity=f.station_capacity,
             station_rate=f.station_rate,
             station_load=self.station_load,
+            station_reserve=self.station_reserve,
+            station_full=f.station_full,
+            station_regrow=f.station_regrow,
+            station_dark=self.station_dark,
             energy_on=e.enabled,
             dt=self.dt,
             capacity=e.capacity,
@@ -527,8 +533,11 @@ class World:
         )
         if self._station_span is not None:
             a, b = self._station_span
+            centres = self.floor.station_center
+            if self.floor.stations_limited:  # a dark station's beacon is off
+                centres = centres[self.station_reserve > 0.0]
             self.inputs[:, a:b] = station_sensor(
-                self.pos, self.heading_cs, self.floor.station_center, self.cfg.sensors.station.range
+                self.pos, self.heading_cs, centres, self.cfg.sensors.station.range
             )
         for name, (a, b) in self._extra_spans:
             self.inputs[:, a:b] = self.extra_groups[name].compute(self.percepts)
@@ -679,6 +688,7 @@ class World:
                 "motor": self._motor_blocks.state(),
                 "stations": self._station_draws.state(),
             },
+            "stations": {"reserve": self.station_reserve.copy(), "dark": self.station_dark.copy()},
             "measure": self.measure.state_dict(),
             "memory": {k: v.copy() for k, v in self.percepts.memory.items()},
             "protocol": self.protocol.state_dict(),
@@ -708,6 +718,9 @@ class World:
         self.sensors.noise_blocks.set_state(state["noise_blocks"]["sensor"])
         self._motor_blocks.set_state(state["noise_blocks"]["motor"])
         self._station_draws.set_state(state["noise_blocks"].get("stations"))
+        if "stations" in state:  # checkpoints before stations could run empty have none
+            self.station_reserve[...] = state["stations"]["reserve"]
+            self.station_dark[...] = state["stations"]["dark"]
         self.measure.load_state_dict(state["measure"])
         self.percepts.memory.clear()
         self.percepts.memory.update({k: v.copy() for k, v in state["memory"].items()})

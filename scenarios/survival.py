@@ -61,6 +61,17 @@ docs/survival_food_sweep.py chose the food setting (docs/survival-food-sweep.md)
 evolved genomes outlive random ones and the vehicle (docs/results.md), none of which the
 stations achieve.
 
+Stations that run empty (``task.station_reserve`` > 0; ``RESERVE`` holds the keys of
+that condition): a station then holds that much charge, which the batteries it charges
+use up; once empty it is dark for ``task.station_regrow`` s (its beacon off, so the
+station sensor points at the nearest lit station; it gives nothing) and is then full
+again (:class:`~embodied.arena.ChargingStation`). A robot parked on a station that
+empties has one battery, 10 s, to find a lit one, so parking no longer keeps a random
+genome alive: the energy points of Bredeche & Montanier, which are consumed and come
+back, at fixed places a landmark sensor can find. ``external_stations_lit`` reports the
+fraction of stations lit. docs/survival_reserve_sweep.py chose the setting
+(docs/survival-reserve-sweep.md).
+
 How this differs from the original: mEDEA's demonstration used 200 robots with 18 sensors
 in roborobo and "energy points" that are consumed; here 40 Khepera-like robots, stations
 with capacities (or food items, ``task.source = food``), and physical contact.
@@ -90,6 +101,15 @@ class Task:
     station_radius: float = param(0.12, unit="m", lo=0.03, doc="station radius")
     station_capacity: int = param(4, lo=1, doc="robots a station charges at once")
     station_rate: float = param(50.0, unit="1/s", lo=0.0, doc="charge per second")
+    station_reserve: float = param(
+        0.0, lo=0.0, doc="battery charge a full station holds (0: it never empties)"
+    )
+    station_regrow: float = param(
+        20.0,
+        unit="s",
+        lo=0.0,
+        doc="time an emptied station stays dark before it is full again (task.station_reserve > 0)",
+    )
     source: str = param(
         "stations",
         choices=("stations", "food"),
@@ -156,7 +176,13 @@ def arena(cfg: Config) -> Arena:
     spots = [((i + 0.5) * s / k, (j + 0.5) * s / k) for j in range(k) for i in range(k)]
     zones = tuple(
         ChargingStation(
-            c, t.station_radius, rate=t.station_rate, capacity=t.station_capacity, grey=0.1
+            c,
+            t.station_radius,
+            rate=t.station_rate,
+            capacity=t.station_capacity,
+            grey=0.1,
+            reserve=t.station_reserve or math.inf,
+            regrow=t.station_regrow,
         )
         for c in spots[:count]
     )
@@ -202,7 +228,9 @@ class Population(Evaluator):
     replaced by ``external_harvest_per_robot_min``, the items eaten in the interval per
     alive robot per minute (items over the sum of alive robots times the step, in
     minutes; the battery harvested is that times ``task.food_energy``), and
-    ``external_items_present``, the fraction of the food on the floor.
+    ``external_items_present``, the fraction of the food on the floor. With stations
+    that run empty (``task.station_reserve`` > 0), ``external_stations_lit`` is the
+    fraction of the stations holding charge.
     """
 
     KEYS = (
@@ -220,6 +248,8 @@ class Population(Evaluator):
         self.eaten = 0  # items eaten in the interval
         self.alive_steps = 0  # sum over the interval's steps of the alive robots
         self.present = 0.0  # sum over the interval's steps of the fraction on the floor
+        self.limited = cfg.task.source == "stations" and cfg.task.station_reserve > 0
+        self.lit = 0.0  # sum over the interval's steps of the fraction of stations lit
 
     def _now(self, world: World) -> np.ndarray:
         alive = world.alive
@@ -240,6 +270,8 @@ class Population(Evaluator):
             self.eaten += int(items.picked.sum())
             self.alive_steps += int(world.alive.sum())
             self.present += float(items.present.mean())
+        if self.limited:
+            self.lit += float((world.station_reserve > 0.0).mean())
 
     def row(self, world: World) -> dict[str, float]:
         vals = self.sums / self.count if self.count else self._now(world)
@@ -251,10 +283,14 @@ class Population(Evaluator):
             out["external_items_present"] = (
                 self.present / self.count if self.count else float(find_items(world).present.mean())
             )
+        if self.limited:
+            out["external_stations_lit"] = (
+                self.lit / self.count if self.count else float((world.station_reserve > 0).mean())
+            )
         self.sums[:] = 0.0
         self.count = 0
         self.eaten = self.alive_steps = 0
-        self.present = 0.0
+        self.present = self.lit = 0.0
         return out
 
     def state_dict(self) -> dict[str, Any]:
@@ -265,6 +301,7 @@ class Population(Evaluator):
             "eaten": self.eaten,
             "alive_steps": self.alive_steps,
             "present": self.present,
+            "lit": self.lit,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -274,6 +311,7 @@ class Population(Evaluator):
         self.eaten = int(state.get("eaten", 0))
         self.alive_steps = int(state.get("alive_steps", 0))
         self.present = float(state.get("present", 0.0))
+        self.lit = float(state.get("lit", 0.0))
 
 
 SCENARIO = Scenario(

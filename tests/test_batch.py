@@ -181,3 +181,21 @@ def test_medea_batches_with_its_clock_and_counts_per_room(clock):
         assert np.array_equal(ints[:, 1] // n, ints[:, 2] // n)
         assert list(batch.counts.sum(axis=0)) == [w.step_sent, w.step_heard, w.step_accepted]
     assert (batch.totals[:, 2] > 0).all()  # every room stored genomes
+
+
+def test_no_room_senses_another_room_s_stations():
+    """The station sensor needs no line of sight: rooms lie further apart than it reaches,
+    so every robot anywhere in its room has its own room's stations nearest and no other
+    room's within reach (a room whose stations are all dark senses none)."""
+    sc, cfgs = _cfgs("survival", [1, 2, 3, 4])
+    batch = build_batch(sc, cfgs)
+    reach = cfgs[0].sensors.station.range
+    centres = batch.world.floor.station_center
+    per = len(centres) // len(cfgs)
+    side = cfgs[0].task.side
+    g = np.linspace(0.0, side, 21)
+    floor = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    for q, shift in enumerate(batch.offsets):
+        others = np.delete(centres, np.s_[q * per : (q + 1) * per], axis=0)
+        d = np.linalg.norm((floor + shift)[:, None, :] - others[None], axis=-1)
+        assert d.min() > reach

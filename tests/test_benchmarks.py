@@ -97,6 +97,7 @@ def test_state_hash_script_prints_one_hash_per_case():
         "survival:food",
         "box_pushing:respawn",
         "box_pushing:two-lamps",
+        "survival:stations-run-empty",
     ]  # appended, never inserted
     for line in lines:
         _, steps, state, extra = line.split()

@@ -57,11 +57,13 @@ def test_make_results_runs_sweeps_and_writes_tables_and_figures(tmp_path):
     [
         ("survival_sweep.py", "survival-sweep.md", 5),
         ("survival_food_sweep.py", "survival-food-sweep.md", 8),
+        ("survival_reserve_sweep.py", "survival-reserve-sweep.md", 8),
         ("box_sweep.py", "box-sweep.md", 15),
     ],
 )
 def test_environment_sweeps_run_and_write_their_page(tmp_path, script, page, cells):
-    """docs/survival_sweep.py, survival_food_sweep.py and box_sweep.py: every cell runs,
+    """docs/survival_sweep.py, survival_food_sweep.py, survival_reserve_sweep.py and
+    box_sweep.py: every cell runs,
     the page has one row per cell and names the chosen one (tiny runs: the choice itself
     means nothing here; box_sweep.py has two tables, one lamp and two lamps)."""
     work, docs = tmp_path / "work", tmp_path / "docs"

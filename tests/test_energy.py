@@ -148,3 +148,86 @@ def test_floor_under_matches_the_zones_own_tests_in_zone_order():
     np.testing.assert_array_equal(grey, want_grey)
     np.testing.assert_array_equal(powered, want_powered)
     np.testing.assert_array_equal(station, want_station)
+
+
+def test_station_with_a_reserve_runs_empty_goes_dark_and_is_full_again():
+    """A station gives only the charge it holds; once empty it gives nothing for its
+    regrow time, then is full again."""
+    station = ChargingStation((0.5, 0.5), 0.2, rate=1.0, capacity=2, reserve=0.5, regrow=0.3)
+    arena = Arena.rectangle(2, 1, zones=(station,))
+    w = _world(
+        2, arena, [[0.4, 0.5], [0.6, 0.5]], **{"energy.initial": 0.2, "energy.idle_drain": 0.0}
+    )
+    before = w.battery.copy()
+    for _ in range(3):  # 0.1 each per step: 0.6 wanted, 0.5 held
+        w.step()
+        check_invariants(w)
+    np.testing.assert_allclose((w.battery - before).sum(), 0.5)
+    assert w.station_reserve[0] == 0.0 and w.station_dark[0] > 0.0
+    held = w.battery.copy()
+    w.step()
+    w.step()
+    np.testing.assert_array_equal(w.battery, held)  # dark: nothing given
+    assert w.station_reserve[0] == 0.0
+    for _ in range(3):
+        w.step()
+        if w.station_reserve[0] > 0:
+            break
+    np.testing.assert_allclose(w.station_reserve[0], 0.5)
+    assert w.station_dark[0] == 0.0
+    w.step()
+    np.testing.assert_allclose(w.battery - held, [0.1, 0.1])
+
+
+def test_a_station_loses_only_what_the_battery_takes_up():
+    """A full battery on a station takes only its drain: the reserve falls by that, not by
+    the station's rate."""
+    station = ChargingStation((0.5, 0.5), 0.2, rate=1.0, capacity=1, reserve=5.0, regrow=1.0)
+    arena = Arena.rectangle(2, 1, zones=(station,))
+    w = _world(1, arena, [[0.5, 0.5]], **{"energy.initial": 1.0, "energy.idle_drain": 0.2})
+    for _ in range(10):
+        w.step()
+    np.testing.assert_allclose(w.battery, [10.0])
+    np.testing.assert_allclose(w.station_reserve, [5.0 - 10 * 0.02])
+
+
+def test_an_unlimited_station_keeps_an_infinite_reserve():
+    station = ChargingStation((0.5, 0.5), 0.2, rate=1.0)
+    w = _world(1, Arena.rectangle(2, 1, zones=(station,)), [[0.5, 0.5]], **{"energy.initial": 0.5})
+    for _ in range(5):
+        w.step()
+    assert w.station_reserve[0] == np.inf and w.station_dark[0] == 0.0
+    assert not w.floor.stations_limited
+
+
+def test_station_reserve_and_regrow_are_checked():
+    import pytest
+
+    from embodied.config import ConfigError
+
+    for bad in ({"reserve": 0.0}, {"reserve": -1.0}, {"regrow": -1.0}, {"regrow": np.inf}):
+        arena = Arena.rectangle(2, 1, zones=(ChargingStation((0.5, 0.5), 0.2, **bad),))
+        with pytest.raises(ConfigError, match="arena.zones"):
+            arena.validate()
+
+
+def test_a_dark_station_is_not_seen_by_the_station_sensor():
+    """The station sensor points at the nearest station holding charge."""
+    dark = ChargingStation((0.5, 0.5), 0.1, rate=1.0, reserve=0.01, regrow=10.0)
+    lit = ChargingStation((1.2, 0.5), 0.1, rate=1.0)
+    arena = Arena.rectangle(2, 1, zones=(dark, lit))
+    over = {"energy.initial": 0.5, "controller.inputs": ["station"], "sensors.station.range": 1.0}
+    w = _world(
+        1,
+        arena,
+        [[0.5, 0.5]],
+        **{**over, "controller.kind": "perceptron"},
+        genomes=np.zeros((1, 12)),
+    )
+    a, _ = w._station_span
+    w.step()
+    assert w.station_reserve[0] == 0.0
+    w.step()  # sensed before this step's energy phase: the station went dark last step
+    near, left, ahead = w.inputs[0, a : a + 3]
+    np.testing.assert_allclose(near, 1.0 - 0.7, atol=1e-3)
+    np.testing.assert_allclose([left, ahead], [0.0, 1.0], atol=1e-2)

@@ -484,7 +484,7 @@ from embodied.runner import RunOptions, run_scenario
 from embodied.scenario import get_scenario
 
 spec = json.loads(sys.argv[1])
-sc = get_scenario("box_pushing")
+sc = get_scenario(spec.get("scenario", "box_pushing"))
 cfg = sc.config({**spec["config"], "run.steps": spec["steps"]})
 
 class Stop:
@@ -502,13 +502,62 @@ sys.exit(run_scenario(sc, cfg, opts).exit_code)
 """
 
 
+def _resume_child(out: Path, stop: int, resume: bool, config: dict, scenario: str) -> int:
+    import subprocess
+    import sys
+
+    spec = {"out": str(out), "steps": 500, "config": config, "stop": stop, "resume": resume}
+    spec["scenario"] = scenario
+    r = subprocess.run(
+        [sys.executable, "-c", RESUME_CHILD, json.dumps(spec)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+        cwd=ROOT,
+    )
+    return r.returncode
+
+
+def test_survival_stations_that_run_empty_resume_byte_identical(tmp_path):
+    """Stations with a reserve: stopped by SIGTERM and resumed, the run writes what the run
+    left alone writes (each station's reserve and dark time are in the checkpoint), and
+    the row reports the fraction of stations lit, which falls below 1."""
+    config = {
+        "task.station_reserve": 60.0,
+        "task.station_regrow": 3.0,
+        "exchange.medea.lifetime": 100,
+        "record.every": 50,
+        "record.checkpoint_every": 100,
+        "run.resync_every": 150,
+    }
+    assert _resume_child(tmp_path / "whole", -1, False, config, "survival") == 0
+    assert _resume_child(tmp_path / "cut", 260, False, config, "survival") == 143
+    assert _resume_child(tmp_path / "cut", -1, True, config, "survival") == 0
+    for name in ("metrics.csv", "genomes.npy"):
+        assert (tmp_path / "cut" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes()
+    rows = list(csv.DictReader((tmp_path / "whole" / "metrics.csv").open()))
+    lit = [float(r["external_stations_lit"]) for r in rows]
+    assert min(lit) < 1.0 and max(lit) <= 1.0
+
+
+def test_survival_without_a_reserve_has_unlimited_stations_and_no_lit_column():
+    sc = get_scenario("survival")
+    cfg = sc.config({"robots.count": 8, "arena.scale_with_robots": True})
+    w = sc.world(cfg)
+    assert np.isinf(w.station_reserve).all() and not w.floor.stations_limited
+    ev = sc.evaluator(cfg)
+    w.step()
+    ev.step(w)
+    assert "external_stations_lit" not in ev.row(w)
+    with pytest.raises(ConfigError, match="task.station_reserve"):
+        sc.config({"task.station_reserve": -1.0})
+
+
 def test_box_pushing_two_lamps_run_stopped_and_resumed_is_byte_identical(tmp_path):
     """A run with two lamps and reappearing boxes, stopped by SIGTERM between sync points
     and resumed, writes the same metrics and genomes as the run left alone (the lamp lit
     and the process's counts are in its checkpoint)."""
-    import subprocess
-    import sys
-
     config = {
         **TWO_LAMPS,
         "task.switch": 3.0,
@@ -519,16 +568,7 @@ def test_box_pushing_two_lamps_run_stopped_and_resumed_is_byte_identical(tmp_pat
     }
 
     def child(out: Path, stop: int, resume: bool) -> int:
-        spec = {"out": str(out), "steps": 500, "config": config, "stop": stop, "resume": resume}
-        r = subprocess.run(
-            [sys.executable, "-c", RESUME_CHILD, json.dumps(spec)],
-            capture_output=True,
-            text=True,
-            timeout=600,
-            check=False,
-            cwd=ROOT,
-        )
-        return r.returncode
+        return _resume_child(out, stop, resume, config, "box_pushing")
 
     assert child(tmp_path / "whole", -1, False) == 0
     assert child(tmp_path / "cut", 260, False) == 143

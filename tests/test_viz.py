@@ -309,3 +309,21 @@ def test_the_floor_image_shows_what_the_ground_sensors_read():
     img, _, _ = floor_image(w, pixels=50)
     mid = img[25, 25].astype(int)
     assert mid[3] == 255 and mid[0] - mid[2] > 25  # the whole-arena powered floor is yellow
+
+
+def test_station_labels_say_what_a_station_that_runs_empty_holds(tmp_path):
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario("survival")
+    over = {"task.station_reserve": 20.0, "task.station_regrow": 2.0, "energy.initial": 0.3}
+    w = sc.world(sc.config({**over, "robots.count": 40, "viz.every": 5}))
+    path = tmp_path / "run.rrd"
+    w.attach(RerunLogger(w, path=path))
+    w.run(60)
+    labels = set()
+    for ch in _chunks(path):
+        if str(ch.entity_path) == "/arena/stations":
+            for row in ch.to_record_batch().to_pydict().get("Points2D:labels", []):
+                labels.update(row or [])
+    assert any(x.endswith("dark") for x in labels), labels
+    assert any(x.endswith("%") for x in labels), labels

@@ -12,8 +12,9 @@ tinted yellow, stations blue), ``arena/walls``, ``arena/obstacles``, ``arena/zon
 ``arena/lights`` (static),
 ``arena/robots`` (disks), ``arena/headings`` (arrows), ``arena/objects``,
 ``arena/transfers`` (arrows from sender to receiver of the genes accepted since the last
-frame), ``arena/<name>`` (what the scenario's processes draw: ``arena/items``), ``arena/stations``
-(occupancy labels), ``arena/rays`` (IR rays of ``viz.rays_of``),
+frame), ``arena/<name>`` (what the scenario's processes draw: ``arena/items``),
+``arena/stations`` (occupancy labels, and what a station that runs empty still holds or
+"dark"), ``arena/rays`` (IR rays of ``viz.rays_of``),
 ``metrics/performance/{mean,min,max}``, ``metrics/battery``, ``metrics/active``,
 ``metrics/genes/{sent,accepted}``, ``metrics/diversity``.
 """
@@ -599,12 +600,15 @@ class RerunLogger:
             b["transfers"].append((np.zeros((0, 2), np.float32), np.zeros((0, 2), np.float32)))
         fl = world.floor
         if fl.n_stations:
-            b["stations"].append(
-                [
-                    f"{int(k)}/{c}"
-                    for k, c in zip(world.station_load, fl.station_capacity, strict=True)
+            load = zip(world.station_load, fl.station_capacity, strict=True)
+            labels = [f"{int(k)}/{c}" for k, c in load]
+            if fl.stations_limited:  # what a station that runs empty still holds
+                left = world.station_reserve / fl.station_full
+                labels = [
+                    f"{t} dark" if x <= 0 else f"{t} {100 * x:.0f}%" if x < 1 else t
+                    for t, x in zip(labels, left, strict=True)
                 ]
-            )
+            b["stations"].append(labels)
         if self.cfg.viz.rays_of:
             self._out.set_time("step", sequence=world.step_index)
             self._log_rays(world)
