@@ -43,7 +43,7 @@ sys.path.insert(0, str(DOCS))  # box_sweep, beside this file
 
 from box_sweep import LAMP_CELLS  # noqa: E402
 
-from scenarios.survival import FOOD  # noqa: E402
+from scenarios.survival import FOOD, RESERVE  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -181,6 +181,11 @@ SURVIVAL_RATE20 = {
     "task.station_capacity": 4,
     "exchange.medea.lifetime": 400,
 }
+
+# survival with stations that run empty, at the setting docs/survival_reserve_sweep.py
+# chose on three seeds (docs/survival-reserve-sweep.md)
+SURVIVAL_RESERVE_LABEL = "mEDEA, stations that run empty (the sweep's pick)"
+SURVIVAL_RESERVE_BASELINE = "baseline, stations that run empty"
 
 # survival with food that is consumed (task.source = food) at the setting
 # docs/survival_food_sweep.py chose on three seeds (docs/survival-food-sweep.md)
@@ -409,9 +414,11 @@ every robot's energy stayed at 0, nobody sent and nothing evolved.
             "baseline": BASELINE,
             SURVIVAL_FOOD_LABEL: SURVIVAL_FOOD,
             SURVIVAL_FOOD_BASELINE: {**SURVIVAL_FOOD, **BASELINE},
+            SURVIVAL_RESERVE_LABEL: RESERVE,
+            SURVIVAL_RESERVE_BASELINE: {**RESERVE, **BASELINE},
         },
         # every robot of the vehicle is dead within 20 s
-        seeds={"baseline": 3, SURVIVAL_FOOD_BASELINE: 3},
+        seeds={"baseline": 3, SURVIVAL_FOOD_BASELINE: 3, SURVIVAL_RESERVE_BASELINE: 3},
         metrics={
             "external_alive_fraction": "external: fraction alive",
             "external_on_station_fraction": "external: fraction alive on a station",
@@ -420,6 +427,8 @@ every robot's energy stayed at 0, nobody sent and nothing evolved.
             "external_time_alive_s": "external: time since last stop, all robots, 0 if stopped (s)",
             "external_mean_lifetime_s": "external: time since last stop, alive robots (s)",
             "external_items_present": "external: fraction of the food on the floor (food)",
+            "external_stations_lit": "external: fraction of the stations holding charge "
+            "(stations that run empty)",
             "active_robots": "robots alive and holding a genome",
             "diversity": "genetic diversity",
         },
@@ -1406,6 +1415,13 @@ CLAIMS = [
         _judge_survival_food,
     ),
     Claim(
+        "the same, with charging stations that run empty and come back (Bredeche & "
+        "Montanier 2010's energy points, at fixed places)",
+        "survival",
+        "40 robots, 40,000 steps, 8 stations holding 800 each, dark 30 s once empty",
+        _judge_stations(SURVIVAL_RESERVE_LABEL, "validation_reserve"),
+    ),
+    Claim(
         "fast straight motion, about 3/4 speed near obstacles (Floreano & Mondada 1994)",
         "navigation",
         "10 robots, 40,000 steps, PGTA energy from signed Phi, accept exponent 4",
@@ -1618,6 +1634,11 @@ def main(argv: list[str] | None = None) -> int:
                 val = validate_survival(a.work, a.quiet, short, SURVIVAL_FOOD_LABEL)
                 if val and val["evolved"]:
                     vtext, extra["validation_food"] = validation_section(val, " on food")
+                    text = text + "\n" + vtext
+                val = validate_survival(a.work, a.quiet, short, SURVIVAL_RESERVE_LABEL)
+                if val and val["evolved"]:
+                    where = " with stations that run empty"
+                    vtext, extra["validation_reserve"] = validation_section(val, where)
                     text = text + "\n" + vtext
             if e.name == "phototaxis":
                 text = text + "\n" + (gap_section(a.work) or _old_gap(old.get(e.title, "")))

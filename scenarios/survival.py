@@ -145,6 +145,12 @@ FOOD: dict[str, object] = {
 }
 
 
+#: Stations that run empty: ``--set`` keys on top of this scenario's defaults, the setting
+#: docs/survival_reserve_sweep.py chose (docs/survival-reserve-sweep.md): a station holds
+#: 800 (eight batteries) and is dark for 30 s once empty.
+RESERVE: dict[str, object] = {"task.station_reserve": 800.0, "task.station_regrow": 30.0}
+
+
 def arena(cfg: Config) -> Arena:
     t = cfg.task
     s = t.side
