@@ -64,6 +64,9 @@ class Experiment:
     seeds: dict[str, int] = field(default_factory=dict)
     # metrics whose rise, last tenth minus first tenth of each run, gets a row (paired)
     rises: tuple[str, ...] = ()
+    # plotted curves are means over blocks of this many metrics rows (survival: one
+    # generation, so that the rise and fall within each generation does not hide the trend)
+    smooth: int = 1
 
 
 SURVIVAL_COMMENT = """
@@ -110,8 +113,9 @@ difference of 0.06 [-0.00, 0.13] that just fails to exclude 0 (with the alive fr
 sampled every 10 s, the previous regeneration's 0.067 [0.001, 0.132] just excluded it).
 Without mEDEA's revivals the test is a different game: 32 charging places for 40 robots,
 and a random genome that parks on a station keeps its place for the whole trial, which
-is why random genomes do well. So with stations none of item 2's bars is met as stated
-(the time alive misses by the overlap of its intervals, the frozen comparison by 0.003);
+is why random genomes do well. So with stations that never empty none of item 2's bars
+is met as stated (the time alive misses by the overlap of its intervals, the frozen
+comparison by 0.003);
 the alive fraction, not one of the bars, rises clearly. Our population (40 robots, 8
 stations of 4 places) is smaller than their 200 robots.
 
@@ -148,6 +152,36 @@ lies in its way (every evolved population beats it, the lowest at 40.7 s). Diver
 falls from 0.47 to 0.32, as with stations. So energy that is consumed, the original's
 setting, gives mEDEA the selection pressure for harvesting that stations, which never
 empty, did not.
+
+**Stations that run empty** (the two conditions after food, `RESERVE` in
+scenarios/survival.py). The same 8 stations, but each holds 800 (eight batteries) that
+the batteries it charges use up; once empty it is dark for 30 s, giving nothing and
+unseen by the station sensor, which then points at the nearest lit station, and is then
+full again. A robot parked on a station that empties has 10 s of battery to find a lit
+one, so parking no longer keeps a random genome alive. The setting is the pick of the
+rule of [survival-sweep.md](survival-sweep.md) in
+[survival-reserve-sweep.md](survival-reserve-sweep.md) (8 settings x 3 seeds, committed
+before these runs); mEDEA's rules are unchanged.
+
+All 10 populations persist, and every bar of item 2 is met. From the first tenth of the
+run to the last the on-station fraction rises from 0.13 [0.11, 0.16] to 0.22 [0.21,
+0.24] and the time alive over all robots from 5.9 [5.0, 6.7] to 8.3 [7.9, 8.6] s
+(intervals apart in both; both rise in every one of the 10 runs, paired rises 0.09
+[0.07, 0.12] and 2.4 [1.5, 3.2] s), with the alive fraction 0.39 -> 0.46 and the
+stations lit 0.69 -> 0.52: the robots find the stations and drain them faster. Frozen
+(below), the evolved genomes keep 0.15 [0.14, 0.16] of the robots alive over a 300-s
+trial against 0.10 [0.09, 0.11] for the random start genomes of the same seeds (paired
+difference 0.05 [0.04, 0.06]) and 0.05 for the vehicle, and keep them alive 6.7 [5.3,
+8.2] s on average against 4.9 [3.4, 6.4] (paired 1.9 [0.1, 3.6]) and 0.45 s. What
+this does not show: the populations are bound by the stations' supply, not by their
+behaviour alone. A station gives at most 800 per dark period plus the time it takes to
+drain, so with about half the stations lit the 8 give roughly what 10 robots drain, and
+revivals at each boundary (a full battery each) most of the rest (our arithmetic from
+the lit fraction, not a measured energy budget); the mean robot lives
+8 s of a 40-s generation and the alive fraction (0.46) stays below that of stations
+that never empty (0.59), where parked robots live. What rises is the share of a fixed
+supply that the population harvests, and the on-station fraction ends where the
+unlimited stations' starts (0.2), from below rather than by parking.
 """
 
 # PGTA's published rules in phototaxis (accept with 1 - e, no send floor), the defaults
@@ -446,6 +480,7 @@ every robot's energy stayed at 0, nobody sent and nothing evolved.
             "external_time_alive_s",
         ),
         comment=SURVIVAL_COMMENT,
+        smooth=4,
     ),
     Experiment(
         name="navigation",
@@ -828,6 +863,20 @@ def _fmt(m: float, lo: float, hi: float) -> str:
     return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
+def _blocks(rows: list[dict[str, float]], k: int) -> list[dict[str, float]]:
+    """Rows averaged over consecutive blocks of ``k`` (a short last block dropped), each
+    at its last row's step and time."""
+    if k <= 1:
+        return rows
+    out = []
+    for j in range(0, len(rows) - k + 1, k):
+        part = rows[j : j + k]
+        row = {m: float(np.nanmean([r.get(m, math.nan) for r in part])) for m in part[0]}
+        row["step"], row["time_s"] = part[-1]["step"], part[-1]["time_s"]
+        out.append(row)
+    return out
+
+
 def summarise(
     exp: Experiment, work: Path, docs: Path = DOCS
 ) -> tuple[str, dict[str, dict[str, tuple]]]:
@@ -874,13 +923,14 @@ def summarise(
     for metric in exp.plots:
         beside = len(runs) > 3  # a legend of many conditions goes right of the axes
         fig, ax = plt.subplots(figsize=(9.0 if beside else 6.4, 3.6))
-        for label, rs in runs.items():
-            band = mean_band(rs, metric)
+        for i, (label, rs) in enumerate(runs.items()):  # a condition keeps its colour
+            band = mean_band([_blocks(r, exp.smooth) for r in rs], metric)
             if band is None:
                 continue
             _, t, ci, used = band
-            ax.plot(t / 60.0, ci[:, 0], label=f"{label} (n={used})")
-            ax.fill_between(t / 60.0, ci[:, 1], ci[:, 2], alpha=0.2)
+            colour = f"C{i % 10}"
+            ax.plot(t / 60.0, ci[:, 0], label=f"{label} (n={used})", color=colour)
+            ax.fill_between(t / 60.0, ci[:, 1], ci[:, 2], alpha=0.2, color=colour)
         ax.set_xlabel("simulated time (min)")
         ax.set_ylabel(metric)
         ax.set_title(exp.title, fontsize=9)
@@ -910,6 +960,13 @@ def summarise(
     lines.append("")
     for name in figs:
         lines.append(f"![{name}](figures/{name})")
+        lines.append("")
+    if exp.smooth > 1 and figs:
+        lines.append(
+            f"Each curve point is the mean of {exp.smooth} consecutive metrics rows of each "
+            "run (one generation), then over the runs with its 95 % interval; the tables "
+            "use every row."
+        )
         lines.append("")
     first = "first 10 %" if exp.start_tenth else "start"
     lines.append(f"| metric | condition | n | {first} | end (last 10 %) |")

@@ -82,7 +82,34 @@ fraction; it is then run with 10 seeds in [results.md](results.md), where the cl
 judged.
 """
 
-NOTES = ""
+NOTES = """
+## The 10-seed confirmation (results.md, 2026-12-23)
+
+The pick, reserve 800 and dark 30 s, met every bar of item 2 with 10 seeds: from the
+first tenth to the last the on-station fraction rose from 0.13 [0.11, 0.16] to 0.22
+[0.21, 0.24] and the time alive from 5.9 [5.0, 6.7] to 8.3 [7.9, 8.6] s, in every run,
+and frozen its genomes kept 0.15 [0.14, 0.16] of the robots alive against 0.10 [0.09,
+0.11] for random genomes (paired difference 0.05 [0.04, 0.06]) and 0.05 for the vehicle.
+
+## What the sweep says (2026-12-23)
+
+- With three seeds no cell meets more than one bar: four meet the frozen comparison
+  and one (200, dark 10 s) the rise of the on-station fraction. On average evolved
+  genomes beat random ones in every cell (by 0.03 to 0.09) and the on-station fraction
+  rises in every cell (by 0.02 to 0.14), with intervals that mostly still overlap.
+- **A small reserve (200 and dark 10 s; 400 and dark 20 s, at either rate)**: the
+  stations are empty much of the time and the population lives on revivals; the time
+  alive stays between 2.8 and 4.5 s.
+- **More charge (800 and dark 15 s, 1600)**: more robots live and the time alive rises
+  more (1600 and dark 20 s: 10.5 to 18.3 s), but the seeds differ more, and a parked
+  robot lives longer before its station empties.
+- **Slower charging (rate 20)**: the on-station fraction rises most (0.16 to 0.30 at 800
+  and dark 15 s), because a robot stays longer to refill, but the frozen comparison does
+  not separate on three seeds.
+
+The unlimited stations of [survival-sweep.md](survival-sweep.md) stay the scenario's
+default; this condition is `RESERVE` in scenarios/survival.py.
+"""
 
 
 if __name__ == "__main__":

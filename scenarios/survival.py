@@ -58,8 +58,8 @@ be sought. The on-station fraction is then replaced by ``external_harvest_per_ro
 ``task.food_energy``) and ``external_items_present`` (the food on the floor).
 docs/survival_food_sweep.py chose the food setting (docs/survival-food-sweep.md); with
 10 seeds the harvest rate and the time alive rise with intervals apart and frozen
-evolved genomes outlive random ones and the vehicle (docs/results.md), none of which the
-stations achieve.
+evolved genomes outlive random ones and the vehicle (docs/results.md), none of which
+stations that never empty achieve.
 
 Stations that run empty (``task.station_reserve`` > 0; ``RESERVE`` holds the keys of
 that condition): a station then holds that much charge, which the batteries it charges
@@ -70,7 +70,9 @@ empties has one battery, 10 s, to find a lit one, so parking no longer keeps a r
 genome alive: the energy points of Bredeche & Montanier, which are consumed and come
 back, at fixed places a landmark sensor can find. ``external_stations_lit`` reports the
 fraction of stations lit. docs/survival_reserve_sweep.py chose the setting
-(docs/survival-reserve-sweep.md).
+(docs/survival-reserve-sweep.md): 800 per station, dark 30 s; with 10 seeds the
+on-station fraction and the time alive rise with intervals apart and frozen evolved
+genomes keep more robots alive than random ones and the vehicle (docs/results.md).
 
 How this differs from the original: mEDEA's demonstration used 200 robots with 18 sensors
 in roborobo and "energy points" that are consumed; here 40 Khepera-like robots, stations

@@ -121,6 +121,40 @@ def test_survival_food_verdict_follows_the_bars():
     assert verdict.startswith("partly") and "do not clearly outlive" in verdict
 
 
+def test_station_verdicts_judge_their_own_condition_and_validation():
+    """The two station rows of the reproduction table (unlimited stations, stations that
+    run empty) each read their own condition and frozen genomes: reproduced only when the
+    on-station fraction and the time alive rise with intervals apart and frozen genomes
+    keep more robots alive than random ones (paired) and the vehicle."""
+    mr = _make_results()
+    label = mr.SURVIVAL_RESERVE_LABEL
+    up = ((1.0, 0.5, 1.5), (3.0, 2.0, 4.0))
+    flat = ((1.0, 0.5, 1.5), (1.2, 0.6, 1.8))
+    nan = (float("nan"),) * 3
+    cond = {
+        "external_on_station_fraction": up,
+        "external_time_alive_s": up,
+        "external_alive_fraction": ((0.3, 0.2, 0.4), (0.5, 0.4, 0.6)),
+    }
+    still = {**cond, "external_on_station_fraction": flat}
+    val = {
+        "evolved": ((0.2, 0.15, 0.25), nan),
+        "random": ((0.1, 0.08, 0.12), nan),
+        "baseline": ((0.05, 0.05, 0.05), nan),
+        "evolved - random": ((0.1, 0.05, 0.15), nan),
+    }
+    judge = mr._judge_stations(label, "validation_reserve")
+    st = {label: cond, "mEDEA": still}
+    ex = {"validation_reserve": val, "validation": {**val, "evolved - random": ((0, -1, 1), nan)}}
+    num, verdict = judge(st, {}, ex)
+    assert verdict.startswith("reproduced") and "frozen alive 0.200" in num
+    _, verdict = mr._judge_survival(st, {}, ex)
+    assert verdict.startswith("partly") and "on-station fraction does not rise" in verdict
+    assert "frozen genomes not clearly better" in verdict
+    _, verdict = judge({label: still}, {}, ex)
+    assert verdict.startswith("partly") and "on-station fraction does not rise" in verdict
+
+
 def test_reuse_gives_task_keys_added_since_a_run_their_default():
     """A survival run recorded before task.source existed is the same run as one of the
     default (station) plan now, and not the same as a food run."""

@@ -187,16 +187,21 @@ def test_readme_python_examples_run(tmp_path):
     assert namespace["world"].step_index == 50
 
 
-def test_the_survival_food_command_is_the_food_condition():
-    """The README's food command sets exactly scenarios.survival.FOOD (what results.md
-    judges), so the two cannot drift apart."""
+@pytest.mark.parametrize(
+    ("marker", "preset"), [("task.source=food", "FOOD"), ("task.station_reserve", "RESERVE")]
+)
+def test_the_survival_condition_commands_are_the_judged_conditions(marker, preset):
+    """The README's food and stations-that-run-empty commands set exactly
+    scenarios.survival.FOOD and RESERVE (what results.md judges), so they cannot drift
+    apart."""
     import shlex
 
+    import scenarios.survival
     from embodied.config import parse_set
-    from scenarios.survival import FOOD
 
-    line = next(c for c in shell_commands() if "task.source=food" in c)
+    line = next(c for c in shell_commands() if marker in c)
     words = shlex.split(line)
     sets = [words[i + 1] for i, w in enumerate(words) if w == "--set"]
     got = parse_set(sets)
-    assert {k: list(v) if isinstance(v, tuple) else v for k, v in got.items()} == FOOD
+    want = getattr(scenarios.survival, preset)
+    assert {k: list(v) if isinstance(v, tuple) else v for k, v in got.items()} == want
