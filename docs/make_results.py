@@ -161,7 +161,11 @@ full again. A robot parked on a station that empties has 10 s of battery to find
 one, so parking no longer keeps a random genome alive. The setting is the pick of the
 rule of [survival-sweep.md](survival-sweep.md) in
 [survival-reserve-sweep.md](survival-reserve-sweep.md) (8 settings x 3 seeds, committed
-before these runs); mEDEA's rules are unchanged.
+before these runs); mEDEA's rules are unchanged. Replicates 0 to 2 have the sweep's
+seeds (their runs are the sweep's, reused), so 3 of the 10 chose the setting; on the 7
+other seeds alone every bar below still holds (on station 0.13 [0.09, 0.16] -> 0.22
+[0.20, 0.25], time alive 5.8 [4.5, 7.1] -> 8.2 [7.7, 8.6] s, frozen paired difference
+0.05 [0.03, 0.07]).
 
 All 10 populations persist, and every bar of item 2 is met. From the first tenth of the
 run to the last the on-station fraction rises from 0.13 [0.11, 0.16] to 0.22 [0.21,
@@ -177,10 +181,12 @@ this does not show: the populations are bound by the stations' supply, not by th
 behaviour alone. A station gives at most 800 per dark period plus the time it takes to
 drain, so with about half the stations lit the 8 give roughly what 10 robots drain, and
 revivals at each boundary (a full battery each) most of the rest (our arithmetic from
-the lit fraction, not a measured energy budget); the mean robot lives
-8 s of a 40-s generation and the alive fraction (0.46) stays below that of stations
-that never empty (0.59), where parked robots live. What rises is the share of a fixed
-supply that the population harvests, and the on-station fraction ends where the
+the lit fraction, not a measured energy budget). A robot is alive 0.46 of the time,
+about 18 s of each 40-s generation, but in stretches: the time since a robot last
+stopped (a stopped one counting 0) averages 8 s (a full battery lasts 10 s), against 23
+s with stations that never empty, where parked robots live on and the alive fraction
+ends at 0.59. What rises is the share of a fixed supply that the population harvests,
+and the on-station fraction ends where the
 unlimited stations' starts (0.2), from below rather than by parking.
 """
 
@@ -471,6 +477,7 @@ every robot's energy stayed at 0, nobody sent and nothing evolved.
             "external_on_station_fraction",
             "external_harvest_per_robot_min",
             "external_time_alive_s",
+            "external_stations_lit",
         ),
         start_tenth=True,
         # SURVIVAL_RISES and SURVIVAL_FOOD_RISES

@@ -8,6 +8,8 @@ a script, so this folder is on their import path).
 
 from __future__ import annotations
 
+import contextlib
+import json
 import math
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -53,3 +55,23 @@ def tenth_mean(rows: list[dict[str, float]], metric: str, last: bool = True) -> 
     k = max(1, len(rows) // 10)
     part = rows[-k:] if last else rows[:k]
     return float(np.nanmean([r.get(metric, math.nan) for r in part]))
+
+
+def run_steps(work: Path) -> int | str:
+    """``run.steps`` of the first run found under ``work`` ("?" if none)."""
+    for cfg in sorted(work.glob("*/runs/*/config.json")):
+        with contextlib.suppress(OSError, ValueError, KeyError):
+            return json.loads(cfg.read_text())["config"]["run"]["steps"]
+    return "?"
+
+
+def notes_for(notes: str, seeds: int, steps: int | str, documented: tuple[int, int]) -> str:
+    """A page's hand-written notes if its runs are the ones the notes describe
+    (``documented`` = seeds, steps), else a line saying they are left out."""
+    if (seeds, steps) == documented:
+        return notes.strip()
+    return (
+        f"*(The notes written for the documented run, {documented[0]} seeds of "
+        f"{documented[1]} steps, are left out: these runs have {seeds} seeds of {steps} "
+        "steps.)*"
+    )

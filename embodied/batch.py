@@ -336,7 +336,9 @@ class Replicate:
     """Replicate k of a batch as a world of its own, for its recorder and evaluator.
 
     Per-robot arrays are the batch's rows of this replicate (views, except positions
-    and lineage, which are copies in the room's own coordinates and robot ids); the
+    and lineage, which are copies in the room's own coordinates and robot ids, and the
+    station a robot is in or charges at, numbered within the room); per-station arrays
+    (``station_load``, ``station_reserve``, ``station_dark``) are the room's; the
     message counts are this replicate's since it was last shown a step
     (:class:`ReplicateObservers`) and its receptions this step's. Anything else is the
     batch world's.
@@ -350,6 +352,9 @@ class Replicate:
         self._obj = slice(k * batch.m, (k + 1) * batch.m)
         self._shift = batch.offsets[k]
         self._base = k * batch.n
+        per = batch.world.floor.n_stations // len(batch.cfgs)  # zones are tiled room by room
+        self._stations = slice(k * per, (k + 1) * per)
+        self._station_base = k * per
         self.n = batch.n
         self.cfg = batch.cfgs[k]
         self.arena = batch.arena
@@ -363,11 +368,17 @@ class Replicate:
 
     _ROBOT = frozenset(World.STATE_ARRAYS) - {"obj_pos", "obj_angle", "station_load"}
     _ROBOT |= {"heading_cs", "ir", "light", "ground", "battery_level", "contact", "speed"}
+    _STATION = frozenset({"station_load", "station_reserve", "station_dark"})
 
     def __getattr__(self, name: str) -> Any:
         value = getattr(self._world, name)
+        if name in ("station", "charging_slot"):  # the room's own station numbers
+            v = value[self._rows]
+            return np.where(v >= 0, v - self._station_base, v)
         if name in self._ROBOT:
             return value[self._rows]
+        if name in self._STATION:
+            return value[self._stations]
         if name == "obj_angle":
             return value[self._obj]
         return value

@@ -93,7 +93,8 @@ def _resolve(scenario, args: argparse.Namespace) -> Config:
         return _resume_config(scenario, args, flat)
     cfg = scenario.config(flat, toml=args.config)
     if not args.quiet:
-        for line in ignored(cfg, flat):
+        own = scenario.ignored(cfg, list(flat)) if scenario.ignored is not None else []
+        for line in [*ignored(cfg, flat), *own]:
             print(f"warning: {line}", file=sys.stderr)
     return cfg
 

@@ -85,6 +85,8 @@ class Scenario:
     baseline: Mapping[str, Any] = field(default_factory=dict)
     score: tuple[str, bool] = ("internal_performance", True)
     doc: str = ""
+    # warnings for task keys a user set that this configuration never reads
+    ignored: Callable[[Config, Sequence[str]], list[str]] | None = None
 
     def config(
         self, overrides: Mapping[str, Any] | None = None, *, toml: str | None = None

@@ -322,6 +322,24 @@ class Population(Evaluator):
         self.lit = float(state.get("lit", 0.0))
 
 
+def ignored(cfg: Config, keys: list[str]) -> list[str]:
+    """Warnings for the task keys set that this configuration never reads: the stations'
+    keys with food, the food's keys with stations, and the regrow time of stations that
+    never empty."""
+    t = cfg.task
+    food = t.source == "food"
+    out = []
+    for k in keys:
+        name = k.removeprefix("task.")
+        if food and name.startswith("station"):
+            out.append(f"{k} has no effect: task.source = food (there are no stations)")
+        elif not food and name.startswith("food_"):
+            out.append(f"{k} has no effect: task.source = stations (there is no food)")
+        elif not food and name == "station_regrow" and t.station_reserve == 0:
+            out.append(f"{k} has no effect: task.station_reserve = 0 (stations never empty)")
+    return out
+
+
 SCENARIO = Scenario(
     name="survival",
     summary="mEDEA with batteries and charging stations of limited capacity, or food that is "
@@ -355,6 +373,7 @@ SCENARIO = Scenario(
     baseline=BRAITENBERG,
     score=("external_alive_fraction", True),
     doc=__doc__ or "",
+    ignored=ignored,
 )
 
 if __name__ == "__main__":

@@ -199,3 +199,28 @@ def test_no_room_senses_another_room_s_stations():
         others = np.delete(centres, np.s_[q * per : (q + 1) * per], axis=0)
         d = np.linalg.norm((floor + shift)[:, None, :] - others[None], axis=-1)
         assert d.min() > reach
+
+
+def test_a_replicate_sees_its_own_stations():
+    """Per-station arrays and station numbers of a replicate are its room's: the survival
+    evaluator's fraction of stations lit is each room's own (it was every room's mean)."""
+    over = {"task.station_reserve": 20.0, "task.station_regrow": 2.0, "energy.initial": 0.3}
+    sc, cfgs = _cfgs("survival", [1, 2], **over)
+    batch = build_batch(sc, cfgs)
+    w = batch.world
+    per = w.floor.n_stations // 2
+    views = [Replicate(batch, q) for q in range(2)]
+    evs = [sc.evaluator(c) for c in cfgs]
+    for _ in range(60):
+        w.step()
+        split_step(batch)
+        for v, ev in zip(views, evs, strict=True):
+            ev.step(v)
+    for q, v in enumerate(views):
+        np.testing.assert_array_equal(v.station_reserve, w.station_reserve[q * per : (q + 1) * per])
+        assert len(v.station_load) == per
+        assert ((v.station >= -1) & (v.station < per)).all()
+        assert ((v.charging_slot >= -1) & (v.charging_slot < per)).all()
+    rows = [ev.row(v)["external_stations_lit"] for v, ev in zip(views, evs, strict=True)]
+    lit = [(w.station_reserve[q * per : (q + 1) * per] > 0).mean() for q in range(2)]
+    assert rows[0] != rows[1] and lit[0] != lit[1]

@@ -194,6 +194,30 @@ def test_keys_the_protocol_never_reads_are_warned_about():
     assert ignored(medea, ["exchange.medea.selection", "performance.measure"]) == []
 
 
+def test_survival_task_keys_it_never_reads_are_warned_about(tmp_path, capsys):
+    """The stations' keys with food, the food's with stations, and the regrow time of
+    stations that never empty each get one warning line before the run; keys it reads
+    get none."""
+    from embodied.scenario import get_scenario
+    from scenarios.survival import FOOD
+
+    sc = get_scenario("survival")
+    keys = ["task.station_regrow", "task.food_items", "task.station_rate"]
+    lines = sc.ignored(sc.config({}), keys)
+    assert lines == [
+        "task.station_regrow has no effect: task.station_reserve = 0 (stations never empty)",
+        "task.food_items has no effect: task.source = stations (there is no food)",
+    ]
+    assert sc.ignored(sc.config({"task.station_reserve": 800.0}), keys) == [lines[1]]
+    food = sc.config(FOOD)
+    got = sc.ignored(food, ["task.station_reserve", "task.food_items"])
+    assert got == ["task.station_reserve has no effect: task.source = food (there are no stations)"]
+    args = ["run", "survival", "--set", "task.station_regrow=30", "--steps", "2", "--no-rrd"]
+    assert main([*args, "--out", str(tmp_path / "run")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: task.station_regrow has no effect" in err
+
+
 def test_run_shortcuts_read_their_value_as_set_does():
     """``--seed 2.0`` is ``--set run.seed=2.0`` (an integral value), for every shortcut."""
     import argparse

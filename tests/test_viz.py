@@ -311,7 +311,7 @@ def test_the_floor_image_shows_what_the_ground_sensors_read():
     assert mid[3] == 255 and mid[0] - mid[2] > 25  # the whole-arena powered floor is yellow
 
 
-def test_station_labels_say_what_a_station_that_runs_empty_holds(tmp_path):
+def test_stations_that_run_empty_show_what_they_hold_and_go_dark(tmp_path):
     from embodied.scenario import get_scenario
 
     sc = get_scenario("survival")
@@ -320,10 +320,14 @@ def test_station_labels_say_what_a_station_that_runs_empty_holds(tmp_path):
     path = tmp_path / "run.rrd"
     w.attach(RerunLogger(w, path=path))
     w.run(60)
-    labels = set()
+    labels, dark = set(), []
     for ch in _chunks(path):
+        d = ch.to_record_batch().to_pydict()
         if str(ch.entity_path) == "/arena/stations":
-            for row in ch.to_record_batch().to_pydict().get("Points2D:labels", []):
+            for row in d.get("Points2D:labels", []):
                 labels.update(row or [])
+        if str(ch.entity_path) == "/arena/stations_dark" and "step" in d:
+            dark += [len(p or []) for p in d["Points2D:positions"]]
     assert any(x.endswith("dark") for x in labels), labels
     assert any(x.endswith("%") for x in labels), labels
+    assert 0 in dark and max(dark) > 0  # a dark disc over each empty station, per frame

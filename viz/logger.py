@@ -14,7 +14,8 @@ tinted yellow, stations blue), ``arena/walls``, ``arena/obstacles``, ``arena/zon
 ``arena/transfers`` (arrows from sender to receiver of the genes accepted since the last
 frame), ``arena/<name>`` (what the scenario's processes draw: ``arena/items``),
 ``arena/stations`` (occupancy labels, and what a station that runs empty still holds or
-"dark"), ``arena/rays`` (IR rays of ``viz.rays_of``),
+"dark"), ``arena/stations_dark`` (a dark disc over each empty station), ``arena/rays``
+(IR rays of ``viz.rays_of``),
 ``metrics/performance/{mean,min,max}``, ``metrics/battery``, ``metrics/active``,
 ``metrics/genes/{sent,accepted}``, ``metrics/diversity``.
 """
@@ -277,8 +278,10 @@ class RerunLogger:
         self._series_steps: list[int] = []
         self._sent = self._accepted = 0
         self._transfers: list[np.ndarray] = []
+        self._station_radius = np.array([z.radius for z in world.floor.stations], dtype=np.float32)
         self._frames: dict[str, list[Any]] = {
-            k: [] for k in ("step", "time", "cylinders", "boxes", "transfers", "stations")
+            k: []
+            for k in ("step", "time", "cylinders", "boxes", "transfers", "stations", "station_dark")
         }
         self.batch = 10 if self.live is not None else 100
         self._new_buffers(world.n)
@@ -574,6 +577,12 @@ class RerunLogger:
                 ),
                 static=True,
             )
+        if fl.stations_limited:  # a dark disc over each station while it is empty
+            rec.log(
+                "arena/stations_dark",
+                rr.Points2D.from_fields(colors=[STATION_DARK], draw_order=-9),
+                static=True,
+            )
 
     def _frame(self, world: World) -> None:
         """Buffer one frame; frames are sent in batches by :meth:`_flush_frames`."""
@@ -605,9 +614,13 @@ class RerunLogger:
             if fl.stations_limited:  # what a station that runs empty still holds
                 left = world.station_reserve / fl.station_full
                 labels = [
-                    f"{t} dark" if x <= 0 else f"{t} {100 * x:.0f}%" if x < 1 else t
+                    f"{t} dark" if x <= 0 else f"{t} {100 * x:.0f}%"
                     for t, x in zip(labels, left, strict=True)
                 ]
+                dark = left <= 0
+                b["station_dark"].append(
+                    (_flip(fl.station_center[dark]), self._station_radius[dark])
+                )
             b["stations"].append(labels)
         if self.cfg.viz.rays_of:
             self._out.set_time("step", sequence=world.step_index)
@@ -680,6 +693,15 @@ class RerunLogger:
                 columns=rr.Points2D.columns(labels=[x for f in b["stations"] for x in f]).partition(
                     [m] * k
                 ),
+            )
+        if b["station_dark"]:
+            send(
+                "arena/stations_dark",
+                indexes=idx,
+                columns=rr.Points2D.columns(
+                    positions=np.concatenate([f[0] for f in b["station_dark"]]),
+                    radii=np.concatenate([f[1] for f in b["station_dark"]]),
+                ).partition([len(f[0]) for f in b["station_dark"]]),
             )
         for v in b.values():
             v.clear()
@@ -795,11 +817,12 @@ def _label(rec: Any, path: str, x: float, y: float, text: str, color: tuple[int,
 
 
 def _zone_label_at(shape: Any) -> tuple[float, float]:
-    """Where a zone's label goes: a circle's centre, a rectangle's bottom edge (a
+    """Where a zone's label goes: a circle's bottom edge (a charging station's centre
+    carries its occupancy label, ``arena/stations``), a rectangle's bottom edge (a
     powered floor often spans the arena, with a lamp at its centre), a polygon's
     vertex mean."""
     if isinstance(shape, Circle):
-        return shape.cx, shape.cy
+        return shape.cx, shape.cy - shape.r
     if isinstance(shape, Rect):
         return (shape.x0 + shape.x1) / 2, shape.y0
     p = np.asarray(shape.polygon())
@@ -831,6 +854,7 @@ def _warn(msg: str) -> None:
 
 
 FLIP_Y = np.array([1.0, -1.0])  # rerun's 2D view is y-down
+STATION_DARK = np.array([10, 10, 20, 190], dtype=np.uint8)  # over a station that is empty
 
 
 def _flip(xy: np.ndarray) -> np.ndarray:
