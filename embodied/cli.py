@@ -12,6 +12,7 @@ run records or shows something; the simulation modules never import it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import os
@@ -191,15 +192,33 @@ def _closed_pipe_ok(fn: Callable[..., int]) -> Callable[..., int]:
     return wrapper
 
 
+def _ending(status: int) -> int:
+    """A command run as a process is done and its files are written: from here to the
+    interpreter's end (threads and files closing, a fraction of a second) a SIGINT or
+    SIGTERM would only turn a finished command's exit status into 130 or 143."""
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError):  # not the main thread
+            signal.signal(sig, signal.SIG_IGN)
+    return status
+
+
 def scenario_main(scenario) -> None:
     """Entry point of ``python scenarios/<name>.py``."""
     prog = f"python scenarios/{scenario.name}.py"
-    raise SystemExit(_closed_pipe_ok(run_command)(scenario, sys.argv[1:], prog))
+    raise SystemExit(_ending(_closed_pipe_ok(run_command)(scenario, sys.argv[1:], prog)))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``embodied`` console script (``argv`` None: run as one, so a signal after the
+    command is done leaves its exit status as it is)."""
+    status = _main(argv)
+    return _ending(status) if argv is None else status
 
 
 @_closed_pipe_ok
-def main(argv: Sequence[str] | None = None) -> int:
-    """The ``embodied`` console script."""
+def _main(argv: Sequence[str] | None = None) -> int:
     from embodied.scenario import get_scenario, registry
 
     argv = list(sys.argv[1:] if argv is None else argv)

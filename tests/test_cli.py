@@ -235,3 +235,42 @@ def test_run_shortcuts_read_their_value_as_set_does():
             by_set = _resolve(sc, p.parse_args(["--set", f"{key}={text}"]))
             section, name = key.split(".")
             assert by_option == by_set and getattr(getattr(by_option, section), name) == 3
+
+
+AFTER_THE_RUN = """
+import os, signal, sys, time
+sys.argv = {argv!r}
+if {console}:
+    from embodied.cli import main
+    status = main()
+else:
+    from embodied.cli import scenario_main
+    from scenarios.straight_line import SCENARIO
+    try:
+        scenario_main(SCENARIO)
+    except SystemExit as e:
+        status = e.code
+os.kill(os.getpid(), signal.SIGTERM)
+time.sleep(0.3)
+sys.exit(status)
+"""
+
+
+@pytest.mark.parametrize("console", [True, False])
+def test_a_signal_after_the_run_is_done_leaves_exit_0(tmp_path, console):
+    """A SIGTERM that arrives once the command has returned (the interpreter still
+    closing down) does not turn a completed run's exit status into 143, for ``embodied
+    run`` and for ``python scenarios/<name>.py``."""
+    out = tmp_path / "run"
+    args = ["--steps", "5", "--no-rrd", "--quiet", "--out", str(out)]
+    argv = ["embodied", "run", "straight_line", *args] if console else ["x.py", *args]
+    r = subprocess.run(
+        [sys.executable, "-c", AFTER_THE_RUN.format(argv=argv, console=console)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        cwd=ROOT,
+    )
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out / "summary.json").read_text())["status"] == "completed"
