@@ -145,7 +145,11 @@ def view_main(argv: Sequence[str]) -> int:
     p.add_argument("--png", type=Path, metavar="OUT", help="render a snapshot instead")
     p.add_argument("--step", type=int, help="snapshot at this step (default: the last)")
     p.add_argument("--size", default="1280x720", help="snapshot size in pixels, WxH")
-    p.add_argument("--view", default="all", help="snapshot one view: arena, performance, ...")
+    p.add_argument(
+        "--view",
+        default="all",
+        help="snapshot one view: arena, performance, ... (its part of a --size window)",
+    )
     p.add_argument("--serve", action="store_true", help="serve the web viewer on 127.0.0.1")
     a = p.parse_args(list(argv))
     try:
