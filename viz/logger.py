@@ -677,13 +677,11 @@ class RerunLogger:
                 ).partition([m] * k),
             )
         if self.cfg.viz.transfers:
+            origins, vectors, counts = _stack_pairs(b["transfers"])
             send(
                 "arena/transfers",
                 indexes=idx,
-                columns=rr.Arrows2D.columns(
-                    origins=np.concatenate([f[0] for f in b["transfers"]]),
-                    vectors=np.concatenate([f[1] for f in b["transfers"]]),
-                ).partition([len(f[0]) for f in b["transfers"]]),
+                columns=rr.Arrows2D.columns(origins=origins, vectors=vectors).partition(counts),
             )
         if b["stations"]:
             m = len(b["stations"][0])
@@ -695,13 +693,11 @@ class RerunLogger:
                 ),
             )
         if b["station_dark"]:
+            centres, radii, counts = _stack_pairs(b["station_dark"])
             send(
                 "arena/stations_dark",
                 indexes=idx,
-                columns=rr.Points2D.columns(
-                    positions=np.concatenate([f[0] for f in b["station_dark"]]),
-                    radii=np.concatenate([f[1] for f in b["station_dark"]]),
-                ).partition([len(f[0]) for f in b["station_dark"]]),
+                columns=rr.Points2D.columns(positions=centres, radii=radii).partition(counts),
             )
         for v in b.values():
             v.clear()
@@ -814,6 +810,13 @@ def _label(rec: Any, path: str, x: float, y: float, text: str, color: tuple[int,
         rr.Points2D([[x, -y]], radii=[0.0], colors=[color], labels=[text], draw_order=20),
         static=True,
     )
+
+
+def _stack_pairs(frames: list) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Frames of two row-aligned arrays each, stacked: both arrays and each frame's rows."""
+    a = np.concatenate([f[0] for f in frames])
+    b = np.concatenate([f[1] for f in frames])
+    return a, b, [len(f[0]) for f in frames]
 
 
 def _zone_label_at(shape: Any) -> tuple[float, float]:
