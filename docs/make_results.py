@@ -1226,6 +1226,28 @@ def _judge_phototaxis(st, dv, ex):
 SURVIVAL_RISES = ("external_on_station_fraction", "external_time_alive_s")
 
 
+def _paired_and_frozen(dv, ex, condition, rises, validation, col):
+    """What an item-2 judge adds to its number: the paired rises of ``rises`` and the
+    frozen comparison of ``ex[validation]`` on its column ``col`` (0 alive fraction, 1
+    time alive); and whether evolved genomes beat random ones (paired interval above 0)
+    and the vehicle (None without validation)."""
+    text = ""
+    paired = [dv.get(f"rise of {m}", {}).get(condition) for m in rises]
+    if all(paired):
+        text += "; paired rises " + ", ".join(_fmt(*p[1]) for p in paired)
+    val = ex.get(validation)
+    if not val:
+        return text, None
+    e, r, b = (val[k][col] for k in ("evolved", "random", "baseline"))
+    d = val["evolved - random"][col]
+    what, unit = ("alive", "") if col == 0 else ("time alive", " s")
+    text += (
+        f"; frozen {what} {_fmt(*e)}{unit} vs random {_fmt(*r)} (paired difference "
+        f"{_fmt(*d)}), vehicle {_fmt(*b)}"
+    )
+    return text, d[1] > 0 and e[1] > b[2]
+
+
 def _judge_stations(condition: str = "mEDEA", validation: str = "validation"):
     """Item 2's bars for survival condition ``condition`` (``ex[validation]`` its frozen
     genomes): on-station fraction and time alive (all robots) rise, first tenth to last,
@@ -1241,19 +1263,8 @@ def _judge_stations(condition: str = "mEDEA", validation: str = "validation"):
             f"time alive {_fmt(*t0)} -> {_fmt(*t1)} s"
         )
         rises = [s1[1] > s0[2], t1[1] > t0[2]]
-        paired = [dv.get(f"rise of {m}", {}).get(condition) for m in SURVIVAL_RISES]
-        if all(paired):
-            num += "; paired rises " + ", ".join(_fmt(*p[1]) for p in paired)
-        val = ex.get(validation)
-        beats = None
-        if val:
-            e, r, b = val["evolved"][0], val["random"][0], val["baseline"][0]
-            d = val["evolved - random"][0]
-            num += (
-                f"; frozen alive {_fmt(*e)} vs random {_fmt(*r)} (paired difference "
-                f"{_fmt(*d)}), vehicle {_fmt(*b)}"
-            )
-            beats = d[1] > 0 and e[1] > b[2]
+        more, beats = _paired_and_frozen(dv, ex, condition, SURVIVAL_RISES, validation, 0)
+        num += more
         persists = a1[1] > 0
         if persists and all(rises) and beats:
             return (
@@ -1298,19 +1309,10 @@ def _judge_survival_food(st, dv, ex):
         f"alive robot-minute; time alive {_fmt(*t0)} -> {_fmt(*t1)} s"
     )
     rises = [h1[1] > h0[2], t1[1] > t0[2]]
-    paired = [dv.get(f"rise of {m}", {}).get(SURVIVAL_FOOD_LABEL) for m in SURVIVAL_FOOD_RISES]
-    if all(paired):
-        num += "; paired rises " + ", ".join(_fmt(*p[1]) for p in paired)
-    val = ex.get("validation_food")
-    beats = None
-    if val:
-        e, r, b = val["evolved"][1], val["random"][1], val["baseline"][1]
-        d = val["evolved - random"][1]
-        num += (
-            f"; frozen time alive {_fmt(*e)} s vs random {_fmt(*r)} (paired difference "
-            f"{_fmt(*d)}), vehicle {_fmt(*b)}"
-        )
-        beats = d[1] > 0 and e[1] > b[2]
+    more, beats = _paired_and_frozen(
+        dv, ex, SURVIVAL_FOOD_LABEL, SURVIVAL_FOOD_RISES, "validation_food", 1
+    )
+    num += more
     persists = a1[1] > 0
     if persists and all(rises) and beats:
         return (
