@@ -3,8 +3,8 @@
 A sweep runs every combination of ``--grid`` values (or of a TOML sweep file's
 ``[grid]`` table) with ``--seeds`` replicates, one run folder each, on local worker
 processes (``--workers``, default the number of cores) or on a Ray cluster (``--backend
-ray --address ...``; ``pip install 'embodied[ray]'``). Replicate k of every condition uses
-the same seed, derived with ``SeedSequence(sweep_seed).spawn`` from k alone (a paired
+ray --address ...``; ``pip install -e '.[ray]'`` in a clone). Replicate k of every
+condition uses the same seed, derived with ``SeedSequence(sweep_seed).spawn`` from k alone (a paired
 design), never from worker identity or time, so a sweep gives the same numbers on any
 backend and with any number of workers.
 
@@ -352,7 +352,7 @@ def _connect_ray(address: str | None, quiet: bool = False) -> Any:
             "--backend",
             "ray",
             "needs Ray, which is not installed; install it with "
-            "pip install -e '.[ray]' (from a clone) or pip install 'embodied[ray]'",
+            "pip install -e '.[ray]' in this project's clone",
         ) from None
     if ray.is_initialized():
         return ray

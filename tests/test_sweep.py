@@ -78,7 +78,9 @@ def test_local_sweep_is_identical_with_one_or_two_workers(tmp_path):
 
 
 def test_ray_backend_gives_the_same_numbers(tmp_path):
-    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'embodied[ray]')")
+    ray = pytest.importorskip(
+        "ray", reason="Ray is not installed (pip install -e '.[ray]' in the clone)"
+    )
     plan = make_plan("phototaxis", GRID, 2, 0, FIXED)
     run_sweep(plan, tmp_path / "local", workers=2, quiet=True)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
