@@ -21,7 +21,15 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from embodied.config import Config, ConfigError, build_config, describe, ignored, parse_set
+from embodied.config import (
+    Config,
+    ConfigError,
+    build_config,
+    describe,
+    dotted,
+    load_toml,
+    parse_set,
+)
 
 __all__ = ["main", "scenario_main"]
 
@@ -94,8 +102,8 @@ def _resolve(scenario, args: argparse.Namespace) -> Config:
         return _resume_config(scenario, args, flat)
     cfg = scenario.config(flat, toml=args.config)
     if not args.quiet:
-        own = scenario.ignored(cfg, list(flat)) if scenario.ignored is not None else []
-        for line in [*ignored(cfg, flat), *own]:
+        keys = {**(dotted(load_toml(args.config)) if args.config else {}), **dotted(flat)}
+        for line in scenario.warnings(cfg, keys):
             print(f"warning: {line}", file=sys.stderr)
     return cfg
 

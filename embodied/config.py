@@ -954,6 +954,19 @@ def _walk(cls: type, obj: Any, prefix: str) -> Iterator[tuple[str, Any, dataclas
             yield f"{prefix}{f.name}", tp, f, value
 
 
+def dotted(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables and dotted keys to flat dotted keys: ``exchange.rate = [..]`` under
+    ``[grid]``, ``[grid.exchange]`` with ``rate = [..]``, ``"exchange.rate" = [..]`` and
+    ``--set 'exchange={rate=0.1}'`` all give ``{"exchange.rate": ..}``."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(dotted(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
 def flatten(cfg: Config) -> dict[str, Any]:
     """Every leaf as a dotted key, task keys included."""
     out = {k: v for k, _, _, v in _walk(Config, cfg, "")}

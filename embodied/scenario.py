@@ -25,7 +25,7 @@ from __future__ import annotations
 import importlib
 import math
 import pkgutil
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from embodied.arena import Arena
-from embodied.config import Config, ConfigError, build_config, load_toml
+from embodied.config import Config, ConfigError, build_config, ignored, load_toml
 from embodied.performance import Percepts
 from embodied.world import InputGroup, Process, World
 
@@ -97,6 +97,13 @@ class Scenario:
         flat = dict(self.defaults)
         base = build_config(flat, task_type=self.task)
         return build_config(dict(overrides or {}), data=data, base=base, task_type=self.task)
+
+    def warnings(self, cfg: Config, keys: Iterable[str]) -> list[str]:
+        """One line per key the user set (dotted) that ``cfg`` never reads: the library's
+        (:func:`~embodied.config.ignored`) and this scenario's (``ignored``)."""
+        keys = list(keys)
+        own = self.ignored(cfg, keys) if self.ignored is not None else []
+        return [*ignored(cfg, keys), *own]
 
     def build_arena(self, cfg: Config) -> Arena:
         """The arena for this configuration, scaled to keep the design density."""

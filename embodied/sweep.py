@@ -42,7 +42,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from embodied.config import ConfigError, load_toml, parse_set
+from embodied.config import ConfigError, dotted, load_toml, parse_set
 from embodied.lock import LOCK_NAME, FolderLock
 from embodied.record import write_table
 
@@ -763,19 +763,6 @@ def _parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
     return grid
 
 
-def _dotted(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested TOML tables and dotted keys to flat dotted keys: ``exchange.rate = [..]``
-    under ``[grid]``, ``[grid.exchange]`` with ``rate = [..]`` and ``"exchange.rate" =
-    [..]`` all give ``{"exchange.rate": [..]}``."""
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        if isinstance(v, dict):
-            out.update(_dotted(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def read_sweep_file(
     path: str | Path,
 ) -> tuple[dict[str, list[Any]], dict[str, Any], int | None, int | None]:
@@ -805,7 +792,7 @@ def read_sweep_file(
     for name in ("grid", "set"):
         if not isinstance(doc.get(name, {}), dict):
             raise ConfigError(name, doc[name], f"a table ([{name}]) of configuration keys")
-    grid = _dotted(doc.get("grid", {}))
+    grid = dotted(doc.get("grid", {}))
     for k, v in grid.items():
         if not isinstance(v, list) or not v:
             raise ConfigError(f"grid.{k}", v, "a non-empty list of values")
@@ -815,7 +802,7 @@ def read_sweep_file(
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
             raise ConfigError(name, v, f"an integer >= {lo}")
         counts.append(v)
-    return grid, _dotted(doc.get("set", {})), counts[0], counts[1]
+    return grid, dotted(doc.get("set", {})), counts[0], counts[1]
 
 
 def sweep_main(argv: Sequence[str]) -> int:
@@ -886,6 +873,13 @@ def sweep_main(argv: Sequence[str]) -> int:
         if a.robots is not None:
             fixed["robots.count"] = a.robots
         plan = make_plan(sc.name, grid, seeds, sweep_seed, fixed, batch=a.batch)
+        if not a.quiet:
+            keys = [*dotted(fixed), *grid]
+            lines = (
+                w for c in plan["conditions"] for w in sc.warnings(sc.config({**fixed, **c}), keys)
+            )
+            for line in dict.fromkeys(lines):
+                print(f"warning: {line}", file=sys.stderr)
         summary = run_sweep(
             plan,
             a.out,

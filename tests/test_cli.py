@@ -216,6 +216,23 @@ def test_survival_task_keys_it_never_reads_are_warned_about(tmp_path, capsys):
     assert main([*args, "--out", str(tmp_path / "run")]) == 0
     err = capsys.readouterr().err
     assert "warning: task.station_regrow has no effect" in err
+    # the same from a TOML file, a nested --set and a sweep
+    toml = tmp_path / "f.toml"
+    toml.write_text("[task]\nstation_regrow = 30\nfood_items = 100\n")
+    base = ["--steps", "2", "--no-rrd", "--force"]
+    assert (
+        main(["run", "survival", "--config", str(toml), *base, "--out", str(tmp_path / "t")]) == 0
+    )
+    err = capsys.readouterr().err
+    assert "task.station_regrow has no effect" in err and "task.food_items has no effect" in err
+    nested = ["--set", "task={station_regrow=30}"]
+    assert main(["run", "survival", *nested, *base, "--out", str(tmp_path / "n")]) == 0
+    assert "task.station_regrow has no effect" in capsys.readouterr().err
+    sweep = ["sweep", "survival", "--seeds", "1", "--steps", "2", "--workers", "1"]
+    sweep += ["--grid", "task.food_items=10,20", "--out", str(tmp_path / "sw")]
+    assert main(sweep) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: task.food_items has no effect") == 1
 
 
 def test_run_shortcuts_read_their_value_as_set_does():
