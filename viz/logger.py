@@ -567,13 +567,13 @@ class RerunLogger:
         )
         fl = world.floor
         if fl.n_stations:
+            above = fl.station_center + np.stack(
+                [np.zeros(fl.n_stations), self._station_radius + 0.03], axis=1
+            )  # off the disc, where robots park
             rec.log(
                 "arena/stations",
                 rr.Points2D.from_fields(
-                    positions=_flip(fl.station_center),
-                    radii=[0.005],
-                    show_labels=True,
-                    colors=[[30, 90, 200]],
+                    positions=_flip(above), radii=[0.005], show_labels=True, colors=[[30, 90, 200]]
                 ),
                 static=True,
             )
@@ -820,12 +820,12 @@ def _stack_pairs(frames: list) -> tuple[np.ndarray, np.ndarray, list[int]]:
 
 
 def _zone_label_at(shape: Any) -> tuple[float, float]:
-    """Where a zone's label goes: a circle's bottom edge (a charging station's centre
-    carries its occupancy label, ``arena/stations``), a rectangle's bottom edge (a
-    powered floor often spans the arena, with a lamp at its centre), a polygon's
-    vertex mean."""
+    """Where a zone's label goes: just below a circle (a charging station's occupancy
+    label, ``arena/stations``, sits just above it, and robots park inside), a
+    rectangle's bottom edge (a powered floor often spans the arena, with a lamp at its
+    centre), a polygon's vertex mean."""
     if isinstance(shape, Circle):
-        return shape.cx, shape.cy - shape.r
+        return shape.cx, shape.cy - shape.r - 0.03
     if isinstance(shape, Rect):
         return (shape.x0 + shape.x1) / 2, shape.y0
     p = np.asarray(shape.polygon())
