@@ -37,7 +37,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sweep_cells import notes_for, run_cells, run_steps, slug, tenth_mean
+from sweep_cells import notes_for, pick_note, run_cells, run_steps, slug, tenth_mean
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -96,7 +96,7 @@ def cell_stats(folder: Path) -> dict[str, Any] | None:
     for r in plan["runs"]:
         with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
             cpu += json.loads((folder / r["folder"] / "summary.json").read_text())["wall_time_s"]
-    st: dict[str, Any] = {"n": len(runs), "cpu": cpu}
+    st: dict[str, Any] = {"n": len(runs), "cpu": cpu, "rows": min(len(r) for r in runs)}
     for m in METRICS:
         st[m] = (
             mean_ci([tenth_mean(r, m, last=False) for r in runs]),
@@ -147,8 +147,12 @@ def report(work: Path, docs: Path) -> str | None:
         mark = " **(chosen)**" if label == best else ""
         lines.append(f"| {label}{mark} | {sets} | {st['n']} | " + " | ".join(vals) + " |")
     lines += ["", f"Chosen by the rule: **{best}**.", ""]
-    if sum(bars(stats[best])) == 0:
-        lines += ["No cell meets any bar with these seeds: the pick is the tie-break's alone.", ""]
+
+    def key(k: str) -> tuple[int, float]:
+        return sum(bars(stats[k])), stats[k][f"rise {RISES[1]}"][0]
+
+    tied = sum(key(k) == key(best) for k in stats) > 1
+    lines += pick_note(sum(bars(stats[best])), tied, min(st["rows"] for st in stats.values()))
     lines += [notes_for(NOTES, seeds, steps, (3, SWEEP_STEPS)), ""]
     docs.mkdir(parents=True, exist_ok=True)
     (docs / "survival-food-sweep.md").write_text("\n".join(lines))

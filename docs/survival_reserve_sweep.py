@@ -17,7 +17,7 @@ run's final population validated frozen (no exchange, one 3000-step trial) besid
 same seed's random start genomes; the rule is survival_sweep.py's, the page
 docs/survival-reserve-sweep.md.
 
-    nice -n 5 python docs/survival_reserve_sweep.py --workers 2     # about 40 CPU-minutes
+    nice -n 5 python docs/survival_reserve_sweep.py --workers 2     # about 15 min on 2 cores
     python docs/survival_reserve_sweep.py --report-only
 """
 

@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sweep_cells import notes_for, run_cells, run_steps, slug, tenth_mean
+from sweep_cells import notes_for, pick_note, run_cells, run_steps, slug, tenth_mean
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -125,7 +125,7 @@ def cell_stats(folder: Path, metrics: dict[str, str] | None = None) -> dict[str,
     for r in plan["runs"]:
         with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
             cpu += json.loads((folder / r["folder"] / "summary.json").read_text())["wall_time_s"]
-    st: dict[str, Any] = {"n": len(runs), "cpu": cpu}
+    st: dict[str, Any] = {"n": len(runs), "cpu": cpu, "rows": min(len(r) for r in runs)}
     for m in METRICS if metrics is None else metrics:
         st[m] = (
             mean_ci([tenth_mean(r, m, last=False) for r in runs]),
@@ -220,8 +220,8 @@ def report(
         )
     )
     lines.append("")
-    if sum(bars(stats[best])) == 0:
-        lines += ["No cell meets any bar with these seeds: the pick is the tie-break's alone.", ""]
+    tied = sum(key(k) == key(best) for k in stats) > 1
+    lines += pick_note(sum(bars(stats[best])), tied, min(st["rows"] for st in stats.values()))
     documented = (3, get_scenario("survival").defaults["run.steps"])
     lines.append(notes_for(NOTES if notes is None else notes, seeds, steps, documented))
     lines.append("")
@@ -325,9 +325,14 @@ def main(
         help=f"folder for the runs (default sweeps/{work})",
     )
     p.add_argument("--steps", type=int, help="override run.steps (quick checks only)")
-    p.add_argument("--report-only", action="store_true")
-    p.add_argument("--docs", type=Path, default=DOCS, help="where the page goes")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--report-only", action="store_true", help="write the page from runs made")
+    p.add_argument(
+        "--docs",
+        type=Path,
+        default=DOCS,
+        help="folder the page goes to (default docs/: a quick check should name another)",
+    )
+    p.add_argument("--quiet", action="store_true", help="print only the pick")
     a = p.parse_args(argv)
     cells = page.get("cells", CELLS)
     if not a.report_only:

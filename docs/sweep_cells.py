@@ -75,3 +75,25 @@ def notes_for(notes: str, seeds: int, steps: int | str, documented: tuple[int, i
         f"{documented[1]} steps, are left out: these runs have {seeds} seeds of {steps} "
         "steps.)*"
     )
+
+
+def pick_note(met: int, tied: bool, rows: int) -> list[str]:
+    """Lines that say how little a pick means: no bar met (``met`` of the pick), the
+    tie-break tied too (``tied``), runs too short for distinct tenths (``rows`` metrics
+    rows in the shortest run)."""
+    out = []
+    if met == 0:
+        out.append(
+            "No cell meets any bar with these seeds: "
+            + (
+                "the tie-break ties too, so the pick is the first such cell in the table."
+                if tied
+                else "the pick is the tie-break's alone."
+            )
+        )
+    if rows < 10:
+        out.append(
+            f"These runs have {rows} metrics row(s): their first and last tenth are the "
+            "same rows, so no rise can show."
+        )
+    return [*out, ""] if out else []
