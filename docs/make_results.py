@@ -163,9 +163,9 @@ rule of [survival-sweep.md](survival-sweep.md) in
 [survival-reserve-sweep.md](survival-reserve-sweep.md) (8 settings x 3 seeds, committed
 before these runs); mEDEA's rules are unchanged. Replicates 0 to 2 have the sweep's
 seeds (their runs are the sweep's, reused), so 3 of the 10 chose the setting; on the 7
-other seeds alone every bar below still holds (on station 0.13 [0.09, 0.16] -> 0.22
-[0.20, 0.25], time alive 5.8 [4.5, 7.1] -> 8.2 [7.7, 8.6] s, frozen paired difference
-0.05 [0.03, 0.07]).
+other seeds alone every bar below still holds (the line under the validation table).
+The vehicle's condition with these stations is the same run as without them: the
+vehicles never empty a station (lit 1.000 throughout).
 
 All 10 populations persist, and every bar of item 2 is met. From the first tenth of the
 run to the last the on-station fraction rises from 0.13 [0.11, 0.16] to 0.22 [0.21,
@@ -1094,6 +1094,34 @@ def _cached_validation(folder: Path, steps: int, baseline: bool, quiet: bool, va
     return res
 
 
+def held_out_line(work: Path, condition: str, val: dict[str, list], skip: int = 3) -> str:
+    """Item 2's measures on the replicates a sweep did not use (the sweeps run replicates
+    0 to ``skip - 1``, whose runs are reused here): first and last tenth of the
+    on-station fraction and the time alive, and the frozen paired difference."""
+    from sweep_cells import tenth_mean
+
+    from embodied.sweep import mean_ci, read_metrics
+
+    folder = work / "survival" / _slug(condition)
+    plan = json.loads((folder / "sweep.json").read_text())
+    runs = [m for m in (read_metrics(folder / r["folder"]) for r in plan["runs"]) if m][skip:]
+    if len(runs) < 2:
+        return ""
+    parts = []
+    for m, what in zip(SURVIVAL_RISES, ("on station", "time alive"), strict=True):
+        a = mean_ci([tenth_mean(r, m, last=False) for r in runs])
+        b = mean_ci([tenth_mean(r, m) for r in runs])
+        unit = " s" if m == "external_time_alive_s" else ""
+        parts.append(f"{what} {_fmt(*a)} -> {_fmt(*b)}{unit}")
+    pairs = zip(val["evolved"][skip:], val["random"][skip:], strict=False)
+    diff = [e[0] - r[0] for e, r in pairs]
+    parts.append(f"frozen alive, evolved - random, {_fmt(*mean_ci(diff))}")
+    return (
+        f"On the {len(runs)} seeds the sweep did not choose with (replicates {skip} to "
+        f"{skip + len(runs) - 1}): " + "; ".join(parts) + "."
+    )
+
+
 def validation_section(val: dict[str, list], where: str = "") -> tuple[str, dict[str, tuple]]:
     """The markdown table of :func:`validate_survival` and its means with intervals."""
     from embodied.sweep import mean_ci
@@ -1705,7 +1733,14 @@ def main(argv: list[str] | None = None) -> int:
                 if val and val["evolved"]:
                     where = " with stations that run empty"
                     vtext, extra["validation_reserve"] = validation_section(val, where)
-                    text = text + "\n" + vtext
+                    text = (
+                        text
+                        + "\n"
+                        + vtext
+                        + "\n"
+                        + held_out_line(a.work, SURVIVAL_RESERVE_LABEL, val)
+                        + "\n"
+                    )
             if e.name == "phototaxis":
                 text = text + "\n" + (gap_section(a.work) or _old_gap(old.get(e.title, "")))
             sections.append(text)

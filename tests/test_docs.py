@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -216,3 +217,27 @@ def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehic
     assert verdict.startswith("partly") and "below the vehicle" in verdict
     _, verdict = judge(stats((0.05, -0.1, 0.2), none, vehicle), {}, {})
     assert verdict.startswith("not reproduced")
+
+
+def test_held_out_line_reads_only_the_replicates_the_sweep_did_not_use(tmp_path):
+    """The line under the reserve condition's validation table: item 2's measures on
+    replicates 3 and up only (0 to 2 are the sweep's runs, reused)."""
+    mr = _make_results()
+    label = mr.SURVIVAL_RESERVE_LABEL
+    folder = tmp_path / "survival" / mr._slug(label)
+    runs = []
+    for k in range(5):
+        run = folder / "runs" / f"r{k}"
+        run.mkdir(parents=True)
+        rise = 100.0 if k < 3 else 1.0  # the sweep's replicates would show a rise of 100
+        rows = ["step,time_s,external_on_station_fraction,external_time_alive_s"]
+        rows += [f"{i},{i},{0.1 + rise * (i >= 9)},{5 + rise * (i >= 9)}" for i in range(10)]
+        (run / "metrics.csv").write_text("\n".join(rows) + "\n")
+        runs.append({"folder": f"runs/r{k}"})
+    (folder / "sweep.json").write_text(json.dumps({"runs": runs}))
+    val = {"evolved": [(0.3, 0.0)] * 3 + [(0.2, 0.0)] * 2, "random": [(0.1, 0.0)] * 5}
+    line = mr.held_out_line(tmp_path, label, val)
+    assert line.startswith("On the 2 seeds the sweep did not choose with (replicates 3 to 4)")
+    assert "on station 0.100 [0.100, 0.100] -> 1.100 [1.100, 1.100]" in line
+    assert "time alive 5.000 [5.000, 5.000] -> 6.000 [6.000, 6.000] s" in line
+    assert "evolved - random, 0.100 [0.100, 0.100]" in line
