@@ -143,7 +143,13 @@ def _batch_world(n: int, k: int, steps: int, tmp: str, protocol: str = "pgta"):
 
 
 def measure(
-    n: int, reps: int, steps: int, rerun: bool, batch: int = 1, protocol: str = "pgta"
+    n: int,
+    reps: int,
+    steps: int,
+    rerun: bool,
+    batch: int = 1,
+    protocol: str = "pgta",
+    viz_every: int | None = None,
 ) -> dict:
     """One robot count (or ``batch`` replicates of it as one batch), in this process.
 
@@ -210,7 +216,7 @@ def measure(
     if rerun:
         from viz.logger import RerunLogger
 
-        logger = RerunLogger(world, path=Path(tmp) / "bench.rrd")
+        logger = RerunLogger(world, path=Path(tmp) / "bench.rrd", every=viz_every)
         slow = []
         for _ in range(reps):
             t = time.perf_counter()
@@ -367,11 +373,19 @@ def main() -> int:
         default="pgta",
         help="exchange of the measured step (monee: the foraging MONEE setting, not batched)",
     )
-    p.add_argument("--worker", nargs=6, help=argparse.SUPPRESS)
+    p.add_argument(
+        "--viz-every",
+        type=int,
+        default=0,
+        metavar="K",
+        help="the rerun measurement's frame cadence (default viz.every)",
+    )
+    p.add_argument("--worker", nargs=7, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.worker:
         n, reps, steps, rerun, k = (int(x) for x in a.worker[:5])
-        print(json.dumps(measure(n, reps, steps, bool(rerun), k, a.worker[5])))
+        every = int(a.worker[6]) or None
+        print(json.dumps(measure(n, reps, steps, bool(rerun), k, a.worker[5], every)))
         return 0
     if a.profile:
         profile(a.profile)
@@ -395,6 +409,7 @@ def main() -> int:
                 str(int(not a.no_rerun)),
                 str(k),
                 a.protocol,
+                str(a.viz_every),
             ],
             capture_output=True,
             text=True,
