@@ -342,8 +342,8 @@ def ignored(cfg: Config, keys: list[str]) -> list[str]:
 
 SCENARIO = Scenario(
     name="survival",
-    summary="mEDEA with batteries and charging stations of limited capacity, or food that is "
-    "eaten and regrows (Bredeche 2010)",
+    summary="mEDEA with batteries and charging stations of limited capacity (that can run "
+    "empty), or food that is eaten and regrows (Bredeche 2010)",
     arena=arena,
     reference_robots=40,
     task=Task,
