@@ -60,6 +60,8 @@ class Floor:
         self.station_rate = np.array([s.rate for s in stations], dtype=np.float64)
         self.station_full = np.array([s.reserve for s in stations], dtype=np.float64)
         self.station_regrow = np.array([s.regrow for s in stations], dtype=np.float64)
+        #: True if some station holds a finite reserve (it can run empty)
+        self.stations_limited = bool(np.isfinite(self.station_full).any())
         self.station_center = np.array([s.center for s in stations], dtype=np.float64).reshape(
             -1, 2
         )
@@ -70,11 +72,6 @@ class Floor:
     @property
     def n_stations(self) -> int:
         return len(self.stations)
-
-    @property
-    def stations_limited(self) -> bool:
-        """True if some station holds a finite reserve (it can run empty)."""
-        return bool(np.isfinite(self.station_full).any())
 
     def under(
         self, pos: np.ndarray, grey: np.ndarray, powered: np.ndarray, station: np.ndarray
