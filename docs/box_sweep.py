@@ -119,6 +119,21 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
     "two lamps, light-drive reward, energy 0.015, k 4, 30-s lamps": _lamp_cell(
         "local_light_drive", 0.5, 0.0075, 4.0, switch=30.0
     ),
+    # added after those cells' 10-seed runs: in the narrow corridor the light-drive
+    # reward ranks a vehicle that avoids the box (energy 0.92) above one that pushes it
+    # (0.48); the light reward pays the pushing only, so it ranks them the other way
+    "two lamps, light reward, energy 0.02, k 4, 0.3-m corridor, 1 box": _lamp_cell(
+        "local_light", 0.5, 0.01, 4.0, extra=NARROW_1
+    ),
+    "two lamps, light reward, energy 0.02, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
+        "local_light", 0.5, 0.01, 4.0, switch=30.0, extra=NARROW_1
+    ),
+    "two lamps, light reward, energy 0.01, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
+        "local_light", 0.5, 0.005, 4.0, switch=30.0, extra=NARROW_1
+    ),
+    "two lamps, light reward, energy 0.05, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
+        "local_light", 0.5, 0.025, 4.0, switch=30.0, extra=NARROW_1
+    ),
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
@@ -244,7 +259,7 @@ def report(work: Path, docs: Path) -> str | None:
                 "runs in [results.md](results.md)."
             )
         lines.append("")
-    lines.append(NOTES.strip())
+    lines.append(NOTES.format(reach=REACH).strip())
     lines.append("")
     docs.mkdir(parents=True, exist_ok=True)
     (docs / "box-sweep.md").write_text("\n".join(lines))
@@ -385,6 +400,18 @@ to the lit end waits less for the next switch, keep the energies alive (best rob
 less than the one-box cell's 0.013 on the same seeds and than the pick's 0.020. Had it
 been in the sweep before the 10-seed runs, the rule would have made it the narrow
 corridor's condition, so results.md runs it on ten seeds too: not reproduced either.
+
+## The light reward in the narrow corridor (2026-12-24)
+
+In the narrow corridor the light-drive reward ranks a vehicle that turns away from the
+box (energy 0.92) above the light-only vehicle that pushes it (0.48), and PGTA evolved
+what it ranks. The light reward, `s * v * a`, pays the pushing toward the lit lamp and
+nothing for driving, so it ranks them the other way. Four cells put it in the narrow
+corridor with one box: thresholds 0.02 with 120-s lamps, and 0.01, 0.02 and 0.05 with
+30-s lamps. Rule, stated before they ran: among these four cells, the one the table's
+rule picks (eligible when the best robot's energy reaches {reach}; else the highest box
+travel) is run on ten seeds in results.md's narrow-corridor section, beside the
+conditions already there, and judged by that section's rule.
 
 ## The light reward without its noise floor
 
