@@ -33,6 +33,11 @@ local, internal or external, and two of ours:
     a row and a stalled robot earns nothing. In a corridor 0.3 m wide with one box a
     light-only vehicle pushes it, but the reward pays a vehicle that avoids the box
     more, and PGTA does not evolve pushing there either.
+``local_push``
+    ours: ``local_light`` felt through the bumper, ``c * s * v * a`` (:func:`local_push`,
+    c the contact sensor): pushing needs touching. In the narrow corridor the robots
+    earned ``local_light`` mostly by trailing another robot toward the lamp, which
+    their front IR sensors see as they see a box (docs/box_reward_sources.py).
 ``local_external`` / ``global_external``
     the true box velocity toward the light (per step), and Sprinkhuizen-Kuyper's
     ``f = d(B_T, B_0) - d(B_T, R_T) / 2`` (box displacement minus half the distance from
@@ -98,6 +103,7 @@ class Task:
             "global_internal",
             "local_light",
             "local_light_drive",
+            "local_push",
             "local_external",
             "global_external",
         ),
@@ -138,7 +144,8 @@ def _refuse_external(fitness: str) -> None:
         raise ConfigError(
             "task.fitness",
             fitness,
-            "local_internal, global_internal, local_light or local_light_drive: a robot "
+            "local_internal, global_internal, local_light, local_light_drive or "
+            "local_push: a robot "
             "cannot sense box positions, so an external fitness cannot drive embodied "
             "evolution (it is recorded as external_*)",
         )
@@ -481,6 +488,8 @@ def reward(cfg: Config):
         return lambda p: local_light(p, floor)
     if fitness == "local_light_drive":
         return lambda p: local_light_drive(p, floor)
+    if fitness == "local_push":
+        return lambda p: local_push(p, floor)
     return local_internal if fitness == "local_internal" else global_internal
 
 
@@ -529,6 +538,20 @@ def local_light_drive(p: Percepts, floor: float = 0.0) -> np.ndarray:
     s = p.ir[:, 2:4].max(axis=1)
     v = np.clip(p.speed, 0.0, 1.0)
     return _alignment(p, floor) * v * (1.0 + s) / 2.0
+
+
+def local_push(p: Percepts, floor: float = 0.0) -> np.ndarray:
+    """Pushing toward the light, felt through the bumper: ``c * s * v * a``.
+
+    :func:`local_light` with c, the contact sensor (1 when the body touches something,
+    ``sensors.ir.contact_gap``). The front IR sensors see a robot ahead as they see a
+    box, and a robot that trails another toward the lamp, close but not touching, earns
+    :func:`local_light` as if it pushed: in the narrow corridor, frozen populations
+    evolved on that reward earned 90 to 99 % of it with a robot in front and about none
+    with the box (docs/box_reward_sources.py). A box moves only when touched, so this
+    pays pushing, and trailing only while bumping into the robot ahead.
+    """
+    return p.contact * local_light(p, floor)
 
 
 class BoxMeasures(Evaluator):

@@ -204,6 +204,27 @@ def test_box_pushing_light_drive_reward_pays_driving_at_the_lamp_and_doubles_wit
     assert np.all((w.percepts.reward >= 0.0) & (w.percepts.reward <= 1.0))
 
 
+def test_box_pushing_push_reward_pays_the_light_reward_only_when_touching():
+    """local_push = c * local_light: a robot trailing another toward the lamp sees it
+    as a box with its front IR, but pushing needs the bumper's contact."""
+    from scenarios.box_pushing import local_light, local_push
+
+    ir = np.zeros((3, 8))
+    ir[:, 2] = 0.8  # something in front of every robot
+    light = np.full((3, 2), 0.1)  # the lamp straight ahead
+    speed = np.array([0.5, 0.5, 0.0])
+    contact = np.array([1.0, 0.0, 1.0])
+    p = make_percepts(3, ir=ir, light=light, speed=speed, contact=contact)
+    # 0: pushing a box at the lamp; 1: trailing a robot, not touching; 2: stuck
+    np.testing.assert_allclose(local_push(p, 0.05), [0.4, 0.0, 0.0], rtol=0, atol=1e-12)
+    assert local_light(p, 0.05)[1] == 0.4  # what local_light paid the trailing robot
+    sc = get_scenario("box_pushing")
+    w = sc.world(sc.config({"task.fitness": "local_push", "run.steps": 20}))
+    w.run(20)
+    assert np.all((w.percepts.reward >= 0.0) & (w.percepts.reward <= 1.0))
+    assert np.all(w.percepts.reward[w.percepts.contact == 0] == 0.0)
+
+
 def test_box_pushing_light_reward_is_a_choice_of_the_scenario():
     sc = get_scenario("box_pushing")
     cfg = sc.config({"task.fitness": "local_light", "run.steps": 20})
