@@ -134,6 +134,20 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
     "two lamps, light reward, energy 0.05, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
         "local_light", 0.5, 0.025, 4.0, switch=30.0, extra=NARROW_1
     ),
+    # added after those four (2026-12-24): the light reward was earned by trailing a
+    # robot (docs/box_reward_sources.py); the push reward needs the bumper's contact
+    "two lamps, push reward, energy 0.005, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
+        "local_push", 0.5, 0.0025, 4.0, switch=30.0, extra=NARROW_1
+    ),
+    "two lamps, push reward, energy 0.01, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
+        "local_push", 0.5, 0.005, 4.0, switch=30.0, extra=NARROW_1
+    ),
+    "two lamps, push reward, energy 0.02, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
+        "local_push", 0.5, 0.01, 4.0, switch=30.0, extra=NARROW_1
+    ),
+    "two lamps, push reward, energy 0.01, k 4, 0.3-m corridor, 1 box": _lamp_cell(
+        "local_push", 0.5, 0.005, 4.0, extra=NARROW_1
+    ),
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
@@ -412,6 +426,29 @@ corridor with one box: thresholds 0.02 with 120-s lamps, and 0.01, 0.02 and 0.05
 rule picks (eligible when the best robot's energy reaches {reach}; else the highest box
 travel) is run on ten seeds in results.md's narrow-corridor section, beside the
 conditions already there, and judged by that section's rule.
+
+The four cells (same day): no cell is eligible, and none moves the box toward the lit
+lamp (-0.004 to 0.011 m per robot-minute, every interval across 0). With 30-s lamps the
+energies live at thresholds 0.01 and 0.02 (means 0.60 and 0.41) and die at 0.05 (0.00).
+What pays: `python docs/box_reward_sources.py sweeps/box-env/<cell>/runs/*` freezes a
+run's final genomes for 300 s and splits the reward by what is in front of the robot
+that earns it. In the six runs of the two living 30-s cells, 90 to 99 % of the reward
+was earned with another robot in front and at most 1 % with the box: the robots trail
+each other toward the lit lamp, and their front IR sensors see the robot ahead as they
+see a box. (With 120-s lamps: 20 to 75 % robot, the rest driving beside a wall; with the
+light-drive reward, 55 to 80 % driving with nothing in front, 20 to 45 % trailing, none
+with the box.) The rule picks the cell at threshold 0.05, whose energies are all 0 (no
+selection); its ten seeds are in results.md.
+
+## The push reward in the narrow corridor (2026-12-24)
+
+`local_push` is the light reward gated by the bumper: `c * s * v * a`, with c the
+contact sensor (1 when the body touches something). A box moves only when touched; a
+robot trailing another does not touch it unless it bumps into it. Four cells, narrow
+corridor with one box: thresholds 0.005, 0.01 and 0.02 with 30-s lamps, 0.01 with 120-s
+lamps. Rule, stated before they ran: the table's rule among these four cells picks the
+one run on ten seeds in results.md's narrow-corridor section, beside the conditions
+already there, judged by that section's rule.
 
 ## The light reward without its noise floor
 

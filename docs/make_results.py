@@ -295,6 +295,12 @@ BOX_NARROW = dict(LAMP_CELLS[BOX_NARROW_CELL])
 BOX_NARROW_30 = dict(
     LAMP_CELLS["two lamps, light-drive reward, energy 0.03, k 4, 30-s lamps, 0.3-m corridor, 1 box"]
 )
+# the narrow cell on the light reward that the sweep's rule picked among its four such
+# cells (2026-12-24; none eligible, so the one with the highest box travel), stated and
+# committed before these runs
+BOX_NARROW_LIGHT = dict(
+    LAMP_CELLS["two lamps, light reward, energy 0.05, k 4, 30-s lamps, 0.3-m corridor, 1 box"]
+)
 BOX_NARROW_COMMENT = """
 The same two lamps, reward and energy as the section above, in a corridor half as wide
 (0.3 m) with one box, which starts and reappears on the centre line: there is no second
@@ -703,6 +709,11 @@ robot-sensible rewards drives it.
             "PGTA, narrow corridor, 30-s lamps": BOX_NARROW_30,
             "no exchange, narrow corridor, 30-s lamps": {
                 **BOX_NARROW_30,
+                "exchange.protocol": "none",
+            },
+            "PGTA, narrow corridor, light reward": BOX_NARROW_LIGHT,
+            "no exchange, narrow corridor, light reward": {
+                **BOX_NARROW_LIGHT,
                 "exchange.protocol": "none",
             },
         },
