@@ -450,6 +450,16 @@ lamps. Rule, stated before they ran: the table's rule among these four cells pic
 one run on ten seeds in results.md's narrow-corridor section, beside the conditions
 already there, judged by that section's rule.
 
+The four cells (same day): the energies live at thresholds 0.005 and 0.01 (best robot
+0.99, 0.95 and 0.93: three cells eligible) and die down at 0.02 (0.56), and the box does
+not move toward the lit lamp (-0.005 to 0.011 m per robot-minute, every interval across
+0). What pays now, in the nine runs of the three eligible cells: the robot in front in
+seven of them (50 to 99 % of the reward), the box in none (0 to 7 %). The robots push
+each other toward the lit lamp, touching, which is what the gate asks for; in the other
+two runs 64 and 96 % of the reward is earned with nothing ahead, touching a wall. The
+rule picks threshold 0.01 with 120-s lamps (box travel 0.011 [-0.117, 0.138]); its ten
+seeds are in results.md.
+
 ## The light reward without its noise floor
 
 The first version of `local_light` took a = min / max of the two readings whatever their
