@@ -301,6 +301,11 @@ BOX_NARROW_30 = dict(
 BOX_NARROW_LIGHT = dict(
     LAMP_CELLS["two lamps, light reward, energy 0.05, k 4, 30-s lamps, 0.3-m corridor, 1 box"]
 )
+# and the pick among the four on the push reward (the light reward gated by the bumper;
+# eligible: best robot's energy 0.9), stated and committed before these runs
+BOX_NARROW_PUSH = dict(
+    LAMP_CELLS["two lamps, push reward, energy 0.01, k 4, 0.3-m corridor, 1 box"]
+)
 BOX_NARROW_COMMENT = """
 The same two lamps, reward and energy as the section above, in a corridor half as wide
 (0.3 m) with one box, which starts and reappears on the centre line: there is no second
@@ -336,6 +341,34 @@ robot reaches energy 0.9): a robot that pushed the box to the lit end waits less
 switch. The energy lives better (0.60 [0.48, 0.73] against 0.05 without exchange) and
 the box travel does not: 0.004 [-0.000, 0.009] m per robot-minute against 0.003 [-0.003,
 0.009] without exchange. Not reproduced either.
+
+The last four conditions (2026-12-24) try two rewards that pay nothing for driving, each
+the pick of its own four sweep cells, stated before these runs (box-sweep.md). The
+light reward, `s * v * a` (something in front, forward speed, the lamp ahead): no cell
+eligible, so the one with the highest box travel, threshold 0.05 with 30-s lamps, whose
+energies stay near 0 (0.018 [-0.002, 0.039]); box travel -0.002 [-0.015, 0.010] m per
+robot-minute, against 0.003 [-0.003, 0.009] without exchange. The push reward,
+`local_push`, the same product gated by the bumper (pushing needs touching; threshold
+0.01, 120-s lamps): PGTA selects what it pays (energy 0.42 [0.24, 0.59] against 0.03
+without exchange), and the box travel is 0.006 [-0.012, 0.024] against 0.000 [-0.003,
+0.003]. Not reproduced with either.
+
+What the robots are paid for says why. `python docs/box_reward_sources.py RUN...`
+freezes a run's final genomes for 300 s and splits the reward by what is in front of
+the robot that earns it (true positions). In the light reward's sweep cells whose
+energies lived (threshold 0.01 and 0.02, 30-s lamps, six runs), 90 to 99 % of it was
+earned with another robot ahead and at most 1 % with the box: the robots trail each
+other toward the lit lamp, and the front IR sensors see the robot ahead as they see a
+box. Gated by the bumper, they push each other instead: over the ten push-reward runs
+above, weighted by what each earned, about two thirds of the reward came with a robot
+ahead, a quarter touching a wall with nothing ahead, and 6 % with the box (the box was
+the larger share in one run, 0.69 of a small reward). With six robots and one box in a
+0.3-m corridor, the robot ahead is the commonest thing to push or follow, and no
+reward built from these sensors tells it from a box. Lee et al. and Sprinkhuizen-Kuyper
+et al. evolved one robot alone with its box, where the only thing ahead that moves is
+the box; embodied evolution needs robots that meet. A layout that keeps each robot
+alone with its box while genes still pass (lanes, with exchange across their walls) is
+the test this points to; it is not built.
 """
 LAMP_RESULT_METRICS = {
     "mean_performance": "internal: PGTA energy (the light-drive reward, integrated)",
@@ -716,8 +749,16 @@ robot-sensible rewards drives it.
                 **BOX_NARROW_LIGHT,
                 "exchange.protocol": "none",
             },
+            "PGTA, narrow corridor, push reward": BOX_NARROW_PUSH,
+            "no exchange, narrow corridor, push reward": {
+                **BOX_NARROW_PUSH,
+                "exchange.protocol": "none",
+            },
         },
-        metrics=LAMP_RESULT_METRICS,
+        metrics={
+            **LAMP_RESULT_METRICS,
+            "mean_performance": "internal: PGTA energy (the condition's reward, integrated)",
+        },
         plots=("external_pushed_per_robot_min", "mean_performance"),
         comment=BOX_NARROW_COMMENT,
     ),
@@ -1396,10 +1437,11 @@ def _judge_box_respawn(st, dv, ex):
     )
 
 
-def _judge_lamps(tag: str):
+def _judge_lamps(tag: str, others: tuple[str, ...] = ()):
     """Two lamps lit in turn (conditions "<label>, <tag>"): box travel toward the lit
     lamp per robot-minute (end of run) above 0 and above no exchange, intervals apart;
-    placed against the vehicle."""
+    placed against the vehicle. ``others``: further rewards (conditions "PGTA, <tag>,
+    <other>"), whose box travel the number shows beside their no exchange."""
 
     def judge(st, dv, ex):
         key = "external_pushed_per_robot_min"
@@ -1415,6 +1457,11 @@ def _judge_lamps(tag: str):
             v = st[f"light-only vehicle, {tag}"][key][1]
             num = num[:-1] + f", light-only vehicle {_fmt(*v)})"
             vs += "; " + _versus(p, v, "the light-only vehicle")
+        for o in others:
+            if f"PGTA, {tag}, {o}" in st:
+                po = st[f"PGTA, {tag}, {o}"][key][1]
+                qo = st[f"no exchange, {tag}, {o}"][key][1]
+                num += f"; {o} {_fmt(*po)} (no exchange {_fmt(*qo)})"
         if p[1] > 0 and p[1] > q[2]:
             return num, (
                 f"reproduced: boxes go toward the lit lamp, more than without exchange; {vs}"
@@ -1569,8 +1616,9 @@ CLAIMS = [
         "the same, in a corridor half as wide with one box",
         "box_narrow",
         "as above, in a corridor 0.3 m wide with 1 box that starts and reappears on its "
-        "centre line (box 0.1 m, robots 0.055 m across)",
-        _judge_lamps("narrow corridor"),
+        "centre line (box 0.1 m, robots 0.055 m across); light-drive reward, and the light "
+        "and push rewards (nothing for driving; the push reward needs the bumper's contact)",
+        _judge_lamps("narrow corridor", ("light reward", "push reward")),
     ),
 ]
 

@@ -9,7 +9,7 @@ sensor stands out, a flat wall across all of them does not. (The papers describe
 edge-detector inputs; their exact definition was not available to us, so this is ours.)
 
 The four fitness variants of Sprinkhuizen-Kuyper et al. (``task.fitness``), global or
-local, internal or external, and two of ours:
+local, internal or external, and three of ours:
 
 ``local_internal`` (default)
     per step, Lee et al.'s form on what the robot senses: ``1 - [(1 - s) + (1 - v) + w] / 3``

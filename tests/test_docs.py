@@ -59,7 +59,7 @@ def test_make_results_runs_sweeps_and_writes_tables_and_figures(tmp_path):
         ("survival_sweep.py", "survival-sweep.md", 5),
         ("survival_food_sweep.py", "survival-food-sweep.md", 8),
         ("survival_reserve_sweep.py", "survival-reserve-sweep.md", 8),
-        ("box_sweep.py", "box-sweep.md", 15),
+        ("box_sweep.py", "box-sweep.md", 23),
     ],
 )
 def test_environment_sweeps_run_and_write_their_page(tmp_path, script, page, cells):
@@ -217,6 +217,13 @@ def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehic
     assert verdict.startswith("partly") and "below the vehicle" in verdict
     _, verdict = judge(stats((0.05, -0.1, 0.2), none, vehicle), {}, {})
     assert verdict.startswith("not reproduced")
+    if tag == "narrow corridor":  # the light and push rewards are shown beside it
+        st = stats((0.05, -0.1, 0.2), none, vehicle)
+        st["PGTA, narrow corridor, push reward"] = {key: ((0.0, 0.0, 0.0), (0.7, 0.6, 0.8))}
+        st["no exchange, narrow corridor, push reward"] = {key: ((0.0,) * 3, none)}
+        num, verdict = judge(st, {}, {})
+        assert "push reward 0.700 [0.600, 0.800] (no exchange 0.010" in num
+        assert "light reward" not in num and verdict.startswith("not reproduced")
 
 
 def test_held_out_line_reads_only_the_replicates_the_sweep_did_not_use(tmp_path):
