@@ -251,7 +251,9 @@ class Arena:
     ``boundary`` is the inner outline of the outer walls (a polygon, counter-clockwise or
     not); ``floor_grey`` is the grey level of plain floor. Zones later in ``zones`` lie on
     top of earlier ones for the ground sensor. ``start``, if set, is the region robots
-    are placed in at the start.
+    are placed in at the start, or several regions (a tuple of rects) that share the
+    robots out in order, in equal blocks (the first regions take one more when the
+    count does not divide): robots 0 to n/k - 1 start in the first, and so on.
     """
 
     boundary: tuple[Point, ...]
@@ -261,7 +263,7 @@ class Arena:
     zones: tuple[Zone, ...] = ()
     floor_grey: float = 1.0
     wall_thickness: float = 0.02
-    start: Rect | None = None
+    start: Rect | tuple[Rect, ...] | None = None
     meta: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @staticmethod
@@ -315,9 +317,22 @@ class Arena:
             objects=tuple(o.scaled(s) for o in self.objects),
             lights=tuple(light.scaled(s) for light in self.lights),
             zones=tuple(z.scaled(s) for z in self.zones),
-            start=self.start.scaled(s) if self.start is not None else None,
+            start=(
+                None
+                if self.start is None
+                else self.start.scaled(s)
+                if isinstance(self.start, Rect)
+                else tuple(r.scaled(s) for r in self.start)
+            ),
             meta={**self.meta, "scale": self.meta.get("scale", 1.0) * s},
         )
+
+    @property
+    def start_regions(self) -> tuple[Rect, ...]:
+        """The start regions as a tuple (empty when robots start anywhere)."""
+        if self.start is None:
+            return ()
+        return (self.start,) if isinstance(self.start, Rect) else tuple(self.start)
 
     def validate(self) -> None:
         """Reject degenerate geometry with a message naming the element."""

@@ -88,8 +88,9 @@ def place_robots(
     margin = cfg.robots.placement_margin
     disc = math.pi * (r + margin / 2) ** 2
     free = arena.free_area()
-    if arena.start is not None:
-        free = min(free, arena.start.area)
+    regions = arena.start_regions
+    if regions:
+        free = min(free, sum(st.area for st in regions))
     if n * disc > 0.45 * free:
         raise ConfigError(
             "robots.count",
@@ -106,10 +107,18 @@ def place_robots(
     first = np.flatnonzero(np.diff(groups[n_boundary:], prepend=-1))
     ends = np.append(first[1:], len(solid_verts)) if first.size else first
     solid = np.column_stack([first, ends]).astype(np.int64).reshape(-1, 2)
-    x0, y0, x1, y1 = arena.bounds
-    if arena.start is not None:
-        st = arena.start
-        x0, y0, x1, y1 = max(x0, st.x0), max(y0, st.y0), min(x1, st.x1), min(y1, st.y1)
+    bx0, by0, bx1, by1 = arena.bounds
+    boxes = [
+        (max(bx0, st.x0), max(by0, st.y0), min(bx1, st.x1), min(by1, st.y1)) for st in regions
+    ] or [(bx0, by0, bx1, by1)]
+    if len(boxes) > 1 and cfg.robots.placement == "grid":
+        raise ConfigError(
+            "robots.placement", "grid", "random in an arena with several start regions"
+        )
+    # robots 0 .. ends[0] - 1 in the first region, and so on
+    ends = np.cumsum([n // len(boxes) + (k < n % len(boxes)) for k in range(len(boxes))])
+    x0, y0 = min(b[0] for b in boxes), min(b[1] for b in boxes)
+    x1, y1 = max(b[2] for b in boxes), max(b[3] for b in boxes)
     cell = 2 * r + margin
     nx = max(1, math.ceil((x1 - x0) / cell))
     ny = max(1, math.ceil((y1 - y0) / cell))
@@ -131,12 +140,15 @@ def place_robots(
                 break
             spacing *= 0.95
     else:
-        for _ in range(400):
-            if have >= n:
+        for (rx0, ry0, rx1, ry1), end in zip(boxes, ends, strict=True):
+            for _ in range(400):
+                if have >= end:
+                    break
+                m = 4 * n + 64
+                cand = np.column_stack([rng.uniform(rx0, rx1, m), rng.uniform(ry0, ry1, m)])
+                have = _place_kernel(cand, r, margin, geometry, grid, out[:end], have)
+            if have < end:
                 break
-            m = 4 * n + 64
-            cand = np.column_stack([rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)])
-            have = _place_kernel(cand, r, margin, geometry, grid, out, have)
     if have < n:
         raise ConfigError(
             "robots.count",

@@ -78,6 +78,21 @@ def test_placement_avoids_obstacles_and_walls():
     check_invariants(w)
 
 
+def test_several_start_regions_share_the_robots_out_in_order():
+    """Arena.start as a tuple of rects: robots 0-2 start in the first, 3-4 in the second
+    (5 robots, the first region takes the odd one); a lattice is refused there."""
+    from embodied import Rect
+
+    left, right = Rect(0.0, 0.0, 0.4, 1.0), Rect(0.6, 0.0, 1.0, 1.0)
+    arena = Arena.rectangle(1, 1, start=(left, right))
+    w = World(build_config({"robots.count": 5}), arena)
+    assert left.contains(w.pos[:3]).all() and right.contains(w.pos[3:]).all()
+    check_invariants(w)
+    assert arena.scaled(2.0).start_regions == (left.scaled(2.0), right.scaled(2.0))
+    with pytest.raises(ConfigError, match=r"robots.placement = 'grid': random in an arena"):
+        World(build_config({"robots.count": 5, "robots.placement": "grid"}), arena)
+
+
 def test_grid_placement():
     w = make_world(50, **{"robots.placement": "grid"})
     check_invariants(w)
