@@ -133,6 +133,22 @@ OTHER_CASES: dict[str, tuple[str, dict[str, Any]]] = {
             "exchange.medea.lifetime": 40,
         },
     ),
+    "box_pushing:lanes": (
+        "box_pushing",
+        {
+            "robots.count": 4,
+            "task.lanes": 4,
+            "task.width": 0.3,
+            "task.boxes": 1,
+            "task.lamps": "alternate",
+            "task.respawn": True,
+            "task.switch": 3.0,
+            "task.goal": 0.8,
+            "task.fitness": "local_push",
+            "exchange.line_of_sight": False,
+            "exchange.range": 2.0,
+        },
+    ),
 }
 
 

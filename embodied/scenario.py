@@ -106,9 +106,14 @@ class Scenario:
         return [*ignored(cfg, keys), *own]
 
     def build_arena(self, cfg: Config) -> Arena:
-        """The arena for this configuration, scaled to keep the design density."""
+        """The arena for this configuration, scaled to keep the design density (an
+        arena built for another design count says so in ``meta["reference_robots"]``)."""
         arena = self.arena(cfg)
-        ref = cfg.arena.reference_robots or self.reference_robots
+        ref = (
+            cfg.arena.reference_robots
+            or arena.meta.get("reference_robots")
+            or self.reference_robots
+        )
         s = scale_for(cfg, ref)
         return arena if s == 1.0 else arena.scaled(s)
 

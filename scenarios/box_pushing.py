@@ -74,8 +74,19 @@ the box progress and speed toward the lamp lit at the time, the metres of box tr
 toward it per robot per minute (``external_pushed_per_robot_min``), and the boxes
 delivered (lit end minus dark end) and delivered wrong per robot per minute.
 
+Lanes (``task.lanes``, 1 by default): that many copies of the corridor side by side,
+walled apart along their whole length, one robot in each (``robots.count`` must equal
+it), each lane with its own ``task.boxes`` boxes, lamps and start region; a delivered
+box reappears in its own lane. The walls keep a robot alone with its boxes, as the
+originals' single robot was, and hide the other lanes' lamps; genes pass between lanes
+only when messages need no line of sight (``exchange.line_of_sight = false``, with an
+``exchange.range`` that spans the lanes). In one shared corridor the robots earned the
+rewards that pay nothing for driving mostly by trailing or pushing each other
+(docs/box_reward_sources.py); in lanes there is no robot ahead to follow.
+
 How this differs from the originals: a single robot and one box, evaluated in trials;
-here 6 robots share the corridor, several boxes, and gene transfer (PGTA).
+here 6 robots share the corridor (or each has its lane), one or several boxes, and gene
+transfer (PGTA).
 """
 
 from __future__ import annotations
@@ -86,7 +97,7 @@ from typing import Any
 
 import numpy as np
 
-from embodied import Arena, Light, MovableBox, Rect
+from embodied import Arena, Light, MovableBox, Rect, Wall
 from embodied.cli import scenario_main
 from embodied.config import Config, ConfigError, param
 from embodied.performance import Percepts
@@ -137,6 +148,14 @@ class Task:
         lo_open=True,
         doc="with task.lamps = alternate, how long each lamp stays lit before the other",
     )
+    lanes: int = param(
+        1,
+        lo=1,
+        hi=64,
+        doc="parallel copies of the corridor side by side, walled apart along their "
+        "length, one robot each (robots.count = lanes), each with task.boxes boxes and "
+        "its own lamps; genes pass between lanes only with exchange.line_of_sight false",
+    )
 
 
 def _refuse_external(fitness: str) -> None:
@@ -152,6 +171,7 @@ def _refuse_external(fitness: str) -> None:
 
 
 LAMP_LIT, LAMP_DARK = (255, 200, 0), (70, 70, 70)  # viewer colours of the two lamps
+LANE_WALL = 0.01  # m, the walls between lanes (task.lanes)
 MIDDLE = (0.3, 0.7)  # with two lamps, boxes start and reappear in this part of the length
 
 
@@ -217,6 +237,8 @@ def arena(cfg: Config) -> Arena:
             f"under {MIDDLE[0] * t.length:g} m (0.3 of task.length) with task.lamps = "
             "alternate, where boxes reappear from 0.3 of the length on",
         )
+    if t.lanes > 1:
+        return _lane_arena(cfg)
     count = t.boxes
     if cfg.arena.scale_with_robots:
         count = max(1, round(t.boxes * cfg.robots.count / SCENARIO.reference_robots))
@@ -224,15 +246,67 @@ def arena(cfg: Config) -> Arena:
         MovableBox(xy, (t.box_size, t.box_size), mass=0.1, friction=0.4)
         for xy in _box_places(t, count, t.length, t.width)
     )
-    far = Light((t.length - 0.02, t.width / 2), t.intensity)
-    lights = (far,) if t.lamps == "one" else (Light((0.02, t.width / 2), t.intensity), far)
     return Arena.rectangle(
         t.length,
         t.width,
         objects=boxes,
-        lights=lights,
+        lights=_lamps_at(t, t.width / 2),
         start=Rect(0.0, 0.0, 0.3 * t.length, t.width),
     )
+
+
+def _lamps_at(t: Task, y: float) -> tuple[Light, ...]:
+    """A corridor's lamps at height y: the far one, or the near and the far one."""
+    far = Light((t.length - 0.02, y), t.intensity)
+    return (far,) if t.lamps == "one" else (Light((0.02, y), t.intensity), far)
+
+
+def _lane_arena(cfg: Config) -> Arena:
+    """``task.lanes`` corridors side by side, ``LANE_WALL`` apart, lane k from y = k
+    (width + LANE_WALL): its own boxes (``task.boxes``, lane by lane in the objects),
+    lamps (near and far per lane, in lane order) and start region, so that robot k
+    starts in lane k. The walls run the whole length, so a lane's lamps are not seen
+    from the others (walls occlude light) and nothing crosses but messages sent
+    without line of sight. ``meta["lanes"]`` keeps each lane's (y0, y1); the arena is
+    designed for one robot a lane, so it is not scaled with the robot count."""
+    t = cfg.task
+    if cfg.robots.count != t.lanes:
+        raise ConfigError(
+            "robots.count",
+            cfg.robots.count,
+            f"equal to task.lanes ({t.lanes}): one robot in each lane",
+        )
+    pitch = t.width + LANE_WALL
+    bands = tuple((k * pitch, k * pitch + t.width) for k in range(t.lanes))
+    boxes = tuple(
+        MovableBox((x, y0 + y), (t.box_size, t.box_size), mass=0.1, friction=0.4)
+        for y0, _ in bands
+        for x, y in _box_places(t, t.boxes, t.length, t.width)
+    )
+    walls = tuple(
+        Wall((0.0, y1 + LANE_WALL / 2), (t.length, y1 + LANE_WALL / 2), LANE_WALL)
+        for _, y1 in bands[:-1]
+    )
+    return Arena.rectangle(
+        t.length,
+        bands[-1][1],
+        obstacles=walls,
+        objects=boxes,
+        lights=tuple(lamp for y0, y1 in bands for lamp in _lamps_at(t, (y0 + y1) / 2)),
+        start=tuple(Rect(0.0, y0, 0.3 * t.length, y1) for y0, y1 in bands),
+        meta={"lanes": bands, "reference_robots": t.lanes},
+    )
+
+
+def _bands(world: World) -> list[tuple[float, float]]:
+    """Each box's (y0, y1) band to reappear in: its lane's, or the whole arena's."""
+    _, y0, _, y1 = world.arena.bounds
+    lanes = world.arena.meta.get("lanes")
+    m = world.obj_pos.shape[0]
+    if not lanes:
+        return [(y0, y1)] * m
+    s, per = world.arena.meta.get("scale", 1.0), m // len(lanes)
+    return [(y0 + lanes[j // per][0] * s, y0 + lanes[j // per][1] * s) for j in range(m)]
 
 
 def _free_place(
@@ -242,12 +316,15 @@ def _free_place(
     half: float,
     clear: float,
     rng: np.random.Generator,
+    band: tuple[float, float],
 ) -> tuple[float, float] | None:
     """A random place for box j (half side ``half``) with x in ``span`` (fractions of the
-    arena's length) and y across it, more than ``clear`` from every robot and 3 half
-    sides from every other box; at most 16 draws from ``rng``, None if none was free."""
-    x0, y0, x1, y1 = world.arena.bounds
-    length, width = x1 - x0, y1 - y0
+    arena's length) and y across ``band`` (its lane), more than ``clear`` from every
+    robot and 3 half sides from every other box; at most 16 draws from ``rng``, None if
+    none was free."""
+    x0, _, x1, _ = world.arena.bounds
+    (y0, y1), length = band, x1 - x0
+    width = y1 - y0
     others = np.delete(world.obj_pos, j, axis=0)
     for _ in range(16):
         x = x0 + rng.uniform(*span) * length
@@ -301,6 +378,7 @@ class Deliveries:
         m = world.obj_pos.shape[0]
         self.delivered = np.zeros(m, dtype=np.int64)
         self.carried = np.zeros(m)
+        self.bands = _bands(world)
 
     def step(self, world: World) -> None:
         due = np.flatnonzero(world.obj_pos[:, 0] >= self.x0 + self.length - self.goal)
@@ -310,7 +388,7 @@ class Deliveries:
         rng = world.streams["task"]
         moved = False
         for j in due:
-            xy = _free_place(world, j, (0.3, 0.4), self.half, self.clear, rng)
+            xy = _free_place(world, j, (0.3, 0.4), self.half, self.clear, rng, self.bands[j])
             if xy is None:
                 continue
             self.carried[j] += world.obj_pos[j, 0] - xy[0]
@@ -370,25 +448,26 @@ class Lamps:
 
     def bind(self, world: World) -> None:
         self.x0, _, self.x1, _ = world.arena.bounds
-        self.lights = world.sensors.lights  # (2, 3), near lamp first; written in place
+        self.lights = world.sensors.lights  # (2 lanes, 3): near, far per lane; in place
         self.level = float(self.lights[:, 2].max())  # the intensity as built (scaled)
         m = world.obj_pos.shape[0]
         self.toward = np.zeros(m)
         self.prev = world.obj_pos[:, 0].copy()
         self.delivered = np.zeros(m, dtype=np.int64)
         self.wrong = np.zeros(m, dtype=np.int64)
+        self.bands = _bands(world)
         self._light(1)
 
     def _light(self, lit: int) -> None:
         self.lit = lit
         self.lights[:, 2] = 0.0
-        self.lights[lit, 2] = self.level
+        self.lights[lit::2, 2] = self.level
 
     def draw(self) -> dict[str, tuple[np.ndarray, float, np.ndarray]]:
         """What a viewer draws (as for foraging's items): both lamps, the lit one yellow
         and the dark one grey, over the arena's static light markers."""
-        rgb = np.array([LAMP_DARK, LAMP_DARK], dtype=np.uint8)
-        rgb[self.lit] = LAMP_LIT
+        rgb = np.array([LAMP_DARK] * len(self.lights), dtype=np.uint8)
+        rgb[self.lit :: 2] = LAMP_LIT
         return {"lamps": (self.lights[:, :2].copy(), 0.03, rgb)}
 
     @property
@@ -416,7 +495,7 @@ class Lamps:
         moved = False
         for j in due:
             at_far = world.obj_pos[j, 0] >= self.x1 - self.goal
-            xy = _free_place(world, j, MIDDLE, self.half, self.clear, rng)
+            xy = _free_place(world, j, MIDDLE, self.half, self.clear, rng, self.bands[j])
             if xy is None:
                 continue
             (self.delivered if at_far == (self.lit == 1) else self.wrong)[j] += 1

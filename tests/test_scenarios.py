@@ -225,6 +225,67 @@ def test_box_pushing_push_reward_pays_the_light_reward_only_when_touching():
     assert np.all(w.percepts.reward[w.percepts.contact == 0] == 0.0)
 
 
+LANES = {
+    "robots.count": 3,
+    "task.lanes": 3,
+    "task.width": 0.3,
+    "task.boxes": 1,
+    "task.lamps": "alternate",
+    "task.respawn": True,
+    "exchange.line_of_sight": False,
+    "exchange.range": 2.0,
+}
+
+
+def test_box_pushing_lanes_keep_each_robot_alone_with_its_box_and_lamps():
+    """task.lanes: robot k and box k start and stay in lane k, each lane has its near
+    and far lamp, genes pass between lanes (no line of sight), and a delivered box
+    reappears in its own lane."""
+    from scenarios.box_pushing import LANE_WALL, _put
+
+    sc = get_scenario("box_pushing")
+    w = sc.world(sc.config({**LANES, "run.steps": 400}))
+    pitch = 0.3 + LANE_WALL
+    lane = lambda y: np.floor(y / pitch).astype(int)  # noqa: E731
+    assert list(lane(w.pos[:, 1])) == [0, 1, 2] and list(lane(w.obj_pos[:, 1])) == [0, 1, 2]
+    assert w.arena.bounds[3] == pytest.approx(3 * 0.3 + 2 * LANE_WALL)
+    assert len(w.sensors.lights) == 6
+    np.testing.assert_allclose(w.sensors.lights[:, 1], np.repeat([0.15, 0.46, 0.77], 2))
+    accepted = 0
+    for _ in range(400):
+        w.step()
+        accepted += w.step_accepted
+    assert list(lane(w.pos[:, 1])) == [0, 1, 2] and list(lane(w.obj_pos[:, 1])) == [0, 1, 2]
+    assert accepted > 0  # one robot a lane: every accepted gene crossed a wall
+    lamps = w.processes[0]
+    _put(w, 1, w.arena.bounds[2] - 0.1, 0.46)  # box 1 at the far end of its lane
+    lamps.step(w)
+    assert lamps.delivered[1] + lamps.wrong[1] == 1 and lane(w.obj_pos[1:2, 1])[0] == 1
+
+
+def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
+    """Robots facing the far lamps: each sees its own lane's lamp, and a robot whose
+    lamp is dark reads nothing of the lamp of the lane beside it (6 degrees off its
+    heading, behind the wall)."""
+    sc = get_scenario("box_pushing")
+    cfg = sc.config(
+        {**LANES, "task.lamps": "one", "sensors.light.noise_sd": 0.0, "sensors.light.gain_sd": 0.0}
+    )
+    w = sc.world(cfg)
+    w.heading[:] = 0.0
+    w._after_physics()
+    w._sense()
+    lit = w.percepts.light.copy()
+    assert (lit[:, :2].max(axis=1) > 0.02).all()  # about 0.5 / d^2, d 2.4 to 2.9 m
+    w.sensors.lights[[0, 2], 2] = 0.0  # lanes 0 and 2 dark
+    w._sense()
+    dark = w.percepts.light
+    assert dark[0].max() == 0.0 and dark[2].max() == 0.0
+    np.testing.assert_array_equal(dark[1], lit[1])
+    with pytest.raises(ConfigError, match=r"robots.count = 4: equal to task.lanes \(3\)"):
+        sc.world(sc.config({**LANES, "robots.count": 4}))
+
+
 def test_box_pushing_light_reward_is_a_choice_of_the_scenario():
     sc = get_scenario("box_pushing")
     cfg = sc.config({"task.fitness": "local_light", "run.steps": 20})
