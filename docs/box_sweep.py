@@ -62,6 +62,12 @@ CELLS: dict[str, dict[str, Any]] = {
 LAMPS = {"task.lamps": "alternate", "task.boxes": 12, "task.respawn": True}
 SW = "task.switch"
 NARROW_1 = {"task.boxes": 1, "task.width": 0.3}  # a corridor half as wide, one box
+LANES_6 = {  # six such corridors side by side, one robot each, genes across the walls
+    **NARROW_1,
+    "task.lanes": 6,
+    "exchange.line_of_sight": False,
+    "exchange.range": 2.0,
+}
 
 
 def _lamp_cell(
@@ -148,6 +154,20 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
     "two lamps, push reward, energy 0.01, k 4, 0.3-m corridor, 1 box": _lamp_cell(
         "local_push", 0.5, 0.005, 4.0, extra=NARROW_1
     ),
+    # added after those (2026-12-24): six lanes, one robot alone with its box in each
+    # (task.lanes), genes passing between lanes without line of sight; nothing ahead to
+    # trail or push but the box and the walls
+    **{
+        f"lanes, {name}, energy {d / 0.5:g}, k 4, {sw:g}-s lamps": _lamp_cell(
+            fit, 0.5, d, 4.0, switch=sw, extra=LANES_6
+        )
+        for name, fit, d, sw in (
+            ("push reward", "local_push", 0.0025, 30.0),
+            ("push reward", "local_push", 0.005, 30.0),
+            ("push reward", "local_push", 0.005, 120.0),
+            ("light reward", "local_light", 0.005, 30.0),
+        )
+    },
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
@@ -176,6 +196,8 @@ def _settings(over: dict[str, Any]) -> str:
     lamps += f", {over['task.boxes']} boxes" if SW in over else ""
     lamps += f", motors {over['robot.max_force']:g} N" if "robot.max_force" in over else ""
     lamps += f", corridor {over['task.width']:g} m wide" if "task.width" in over else ""
+    lanes = over.get("task.lanes", 1)
+    lamps += f", {lanes} lanes, exchange range {over['exchange.range']:g} m" if lanes > 1 else ""
     return (
         f"fitness {over[FIT]}, gain {g:g}, decay {d:g} (threshold {d / g:g}), "
         f"k {over[K]:g}, floor {over[F]:g}{lamps}"
@@ -459,6 +481,21 @@ each other toward the lit lamp, touching, which is what the gate asks for; in th
 two runs 64 and 96 % of the reward is earned with nothing ahead, touching a wall. The
 rule picks threshold 0.01 with 120-s lamps (box travel 0.011 [-0.117, 0.138]); its ten
 seeds are in results.md.
+
+## Lanes (2026-12-24)
+
+In one shared corridor every reward that pays nothing for driving was earned mostly
+with another robot ahead. Lee et al. and Sprinkhuizen-Kuyper et al. evolved one robot
+alone with its box. `task.lanes = 6` builds six corridors of the narrow cell's size (0.3
+m, one box) side by side, walled apart along their length, one robot in each with its
+own lamps; genes pass between lanes because messages need no line of sight
+(`exchange.line_of_sight = false`, range 2 m: a robot hears the lanes near it). Four
+cells: the push reward at thresholds 0.005 and 0.01 with 30-s lamps and 0.01 with
+120-s lamps, and the light reward at 0.01 with 30-s lamps. Rule, stated before they
+ran: the table's rule among these four cells picks the one run on ten seeds in
+results.md (section "lanes"), beside no exchange and both vehicles on the same layout,
+judged by the narrow corridor's rule (box travel toward the lit lamp above 0 and above
+no exchange, intervals apart).
 
 ## The light reward without its noise floor
 
