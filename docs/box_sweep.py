@@ -497,6 +497,14 @@ results.md (section "lanes"), beside no exchange and both vehicles on the same l
 judged by the narrow corridor's rule (box travel toward the lit lamp above 0 and above
 no exchange, intervals apart).
 
+The four cells (same day): none eligible (best robot 0.06 to 0.65), no box travel
+(-0.009 to 0.012 m per robot-minute, every interval across 0). Alone in its lane a
+robot earns the rewards with nothing ahead: in the six runs of the light reward and of
+the push reward at 0.005, 73 to 100 % of the reward came with neither a box nor a robot
+in front, that is from the lane walls, which the front IR sensors see, and touch, when a
+robot drives along a wall toward the lit lamp. The rule picks the push reward at 0.01
+with 120-s lamps (the highest box travel, 0.012, with energies near 0).
+
 ## The light reward without its noise floor
 
 The first version of `local_light` took a = min / max of the two readings whatever their

@@ -306,6 +306,38 @@ BOX_NARROW_LIGHT = dict(
 BOX_NARROW_PUSH = dict(
     LAMP_CELLS["two lamps, push reward, energy 0.01, k 4, 0.3-m corridor, 1 box"]
 )
+# six lanes, one robot alone with its box in each: the lane cell the sweep's rule picked
+# (2026-12-24; none eligible, so the highest box travel), stated before these runs
+BOX_LANES = dict(LAMP_CELLS["lanes, push reward, energy 0.01, k 4, 120-s lamps"])
+BOX_LANES_COMMENT = """
+In one shared corridor, the rewards that pay nothing for driving were earned by trailing
+or pushing the robot ahead (section above). Lee et al. and Sprinkhuizen-Kuyper et al.
+evolved one robot alone with its box. Here `task.lanes = 6` puts six copies of the
+narrow corridor (0.3 m, one box, two lamps lit in turn, boxes that reappear) side by
+side, walled apart along their length, one robot in each with its own lamps, which the
+walls hide from the other lanes. Genes pass between lanes because messages need no line
+of sight (`exchange.line_of_sight = false`, range 2 m, so a robot hears the lanes near
+it). The reward is the push reward (`local_push`: the bumper touching, something in
+front, forward speed, the lamp ahead). The condition is the lane cell of
+[box-sweep.md](box-sweep.md) that its rule picked among four (none eligible, so the one
+with the highest box travel), stated and committed before these runs, with the verdict
+rule of the section above.
+
+Pushing pays here and PGTA does not find it. The light-only vehicle pushes its box
+toward the lit lamp after every switch: 0.104 [0.054, 0.155] m per robot-minute and
+0.090 [0.046, 0.134] boxes delivered per robot-minute, more than in the shared corridor
+(0.051), and it earns the push reward (energy 0.16 [0.09, 0.23]). Evolved, the box
+travel is 0.000 [-0.010, 0.011], level with no exchange, and the energies stay near 0
+(0.008 [0.001, 0.014]; random genomes too, 0.008 without exchange): no robot earns
+enough for its energy to live, so every robot accepts what it hears and nothing is
+selected. What little the evolved robots earn comes from the lane walls: frozen for 300
+s (`python docs/box_reward_sources.py`), 89 to 100 % of it with nothing ahead in nine
+of the ten runs (driving along a wall, touching it, the lamp ahead), and 54 % in the
+tenth, where the box's share was 46 %. In the sweep's cells at lower thresholds, where energies
+lived a little, the same: 73 to 100 % from the walls. Not reproduced: in lanes the
+reward ranks the pusher first, but six robots do not find pushing from random genomes
+in 40,000 steps, and what they find first is the wall.
+"""
 BOX_NARROW_COMMENT = """
 The same two lamps, reward and energy as the section above, in a corridor half as wide
 (0.3 m) with one box, which starts and reappears on the centre line: there is no second
@@ -761,6 +793,27 @@ robot-sensible rewards drives it.
         },
         plots=("external_pushed_per_robot_min", "mean_performance"),
         comment=BOX_NARROW_COMMENT,
+    ),
+    Experiment(
+        name="box_lanes",
+        scenario="box_pushing",
+        title="Box pushing toward the light, one robot alone with its box in each of six lanes",
+        conditions={
+            "PGTA, lanes": BOX_LANES,
+            "no exchange, lanes": {**BOX_LANES, "exchange.protocol": "none"},
+            "baseline, lanes": {**BOX_LANES, **dict(get_scenario("box_pushing").baseline)},
+            "light-only vehicle, lanes": {
+                **BOX_LANES,
+                **dict(get_scenario("box_pushing").baseline),
+                "controller.inputs": ["light"],
+            },
+        },
+        metrics={
+            **LAMP_RESULT_METRICS,
+            "mean_performance": "internal: PGTA energy (the push reward, integrated)",
+        },
+        plots=("external_pushed_per_robot_min", "mean_performance"),
+        comment=BOX_LANES_COMMENT,
     ),
     Experiment(
         name="straight_line",
@@ -1619,6 +1672,14 @@ CLAIMS = [
         "centre line (box 0.1 m, robots 0.055 m across); light-drive reward, and the light "
         "and push rewards (nothing for driving; the push reward needs the bumper's contact)",
         _judge_lamps("narrow corridor", ("light reward", "push reward")),
+    ),
+    Claim(
+        "the same, one robot alone with its box in each of six lanes",
+        "box_lanes",
+        "six corridors 0.3 m wide side by side (task.lanes = 6), walled apart, one robot and "
+        "one box each, own lamps; genes between lanes without line of sight (range 2 m); "
+        "push reward, threshold 0.01",
+        _judge_lamps("lanes"),
     ),
 ]
 
