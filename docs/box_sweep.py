@@ -70,6 +70,12 @@ LANES_6 = {  # six such corridors side by side, one robot each, genes across the
 }
 
 
+def _narrow_label(reward: str, decay: float, switch: float) -> str:
+    """A narrow-corridor cell's label (gain 0.5, k 4): its reward, threshold and lamps."""
+    lamps = "" if switch == 120.0 else f"{switch:g}-s lamps, "
+    return f"two lamps, {reward}, energy {decay / 0.5:g}, k 4, {lamps}0.3-m corridor, 1 box"
+
+
 def _lamp_cell(
     fitness: str,
     gain: float,
@@ -128,32 +134,22 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
     # added after those cells' 10-seed runs: in the narrow corridor the light-drive
     # reward ranks a vehicle that avoids the box (energy 0.92) above one that pushes it
     # (0.48); the light reward pays the pushing only, so it ranks them the other way
-    "two lamps, light reward, energy 0.02, k 4, 0.3-m corridor, 1 box": _lamp_cell(
-        "local_light", 0.5, 0.01, 4.0, extra=NARROW_1
-    ),
-    "two lamps, light reward, energy 0.02, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
-        "local_light", 0.5, 0.01, 4.0, switch=30.0, extra=NARROW_1
-    ),
-    "two lamps, light reward, energy 0.01, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
-        "local_light", 0.5, 0.005, 4.0, switch=30.0, extra=NARROW_1
-    ),
-    "two lamps, light reward, energy 0.05, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
-        "local_light", 0.5, 0.025, 4.0, switch=30.0, extra=NARROW_1
-    ),
-    # added after those four (2026-12-24): the light reward was earned by trailing a
-    # robot (docs/box_reward_sources.py); the push reward needs the bumper's contact
-    "two lamps, push reward, energy 0.005, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
-        "local_push", 0.5, 0.0025, 4.0, switch=30.0, extra=NARROW_1
-    ),
-    "two lamps, push reward, energy 0.01, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
-        "local_push", 0.5, 0.005, 4.0, switch=30.0, extra=NARROW_1
-    ),
-    "two lamps, push reward, energy 0.02, k 4, 30-s lamps, 0.3-m corridor, 1 box": _lamp_cell(
-        "local_push", 0.5, 0.01, 4.0, switch=30.0, extra=NARROW_1
-    ),
-    "two lamps, push reward, energy 0.01, k 4, 0.3-m corridor, 1 box": _lamp_cell(
-        "local_push", 0.5, 0.005, 4.0, extra=NARROW_1
-    ),
+    **{
+        _narrow_label(name, d, sw): _lamp_cell(fit, 0.5, d, 4.0, switch=sw, extra=NARROW_1)
+        for name, fit, d, sw in (
+            ("light reward", "local_light", 0.01, 120.0),
+            ("light reward", "local_light", 0.01, 30.0),
+            ("light reward", "local_light", 0.005, 30.0),
+            ("light reward", "local_light", 0.025, 30.0),
+            # added after those four (2026-12-24): the light reward was earned by
+            # trailing a robot (docs/box_reward_sources.py); the push reward needs the
+            # bumper's contact
+            ("push reward", "local_push", 0.0025, 30.0),
+            ("push reward", "local_push", 0.005, 30.0),
+            ("push reward", "local_push", 0.01, 30.0),
+            ("push reward", "local_push", 0.005, 120.0),
+        )
+    },
     # added after those (2026-12-24): six lanes, one robot alone with its box in each
     # (task.lanes), genes passing between lanes without line of sight; nothing ahead to
     # trail or push but the box and the walls

@@ -338,6 +338,19 @@ lived a little, the same: 73 to 100 % from the walls. Not reproduced: in lanes t
 reward ranks the pusher first, but six robots do not find pushing from random genomes
 in 40,000 steps, and what they find first is the wall.
 """
+
+
+def _box_conditions(tag: str, cell: dict[str, Any], vehicles: bool = False) -> dict:
+    """PGTA and no exchange on a box cell ("<label>, <tag>"), and with ``vehicles`` the
+    Braitenberg vehicle and the one that reads only its light sensors."""
+    out = {f"PGTA, {tag}": cell, f"no exchange, {tag}": {**cell, "exchange.protocol": "none"}}
+    if vehicles:
+        vehicle = {**cell, **dict(get_scenario("box_pushing").baseline)}
+        out[f"baseline, {tag}"] = vehicle
+        out[f"light-only vehicle, {tag}"] = {**vehicle, "controller.inputs": ["light"]}
+    return out
+
+
 BOX_NARROW_COMMENT = """
 The same two lamps, reward and energy as the section above, in a corridor half as wide
 (0.3 m) with one box, which starts and reappears on the centre line: there is no second
@@ -760,32 +773,10 @@ robot-sensible rewards drives it.
         scenario="box_pushing",
         title="Box pushing toward the light, two lamps lit in turn, a narrow corridor",
         conditions={
-            "PGTA, narrow corridor": BOX_NARROW,
-            "no exchange, narrow corridor": {**BOX_NARROW, "exchange.protocol": "none"},
-            "baseline, narrow corridor": {
-                **BOX_NARROW,
-                **dict(get_scenario("box_pushing").baseline),
-            },
-            "light-only vehicle, narrow corridor": {
-                **BOX_NARROW,
-                **dict(get_scenario("box_pushing").baseline),
-                "controller.inputs": ["light"],
-            },
-            "PGTA, narrow corridor, 30-s lamps": BOX_NARROW_30,
-            "no exchange, narrow corridor, 30-s lamps": {
-                **BOX_NARROW_30,
-                "exchange.protocol": "none",
-            },
-            "PGTA, narrow corridor, light reward": BOX_NARROW_LIGHT,
-            "no exchange, narrow corridor, light reward": {
-                **BOX_NARROW_LIGHT,
-                "exchange.protocol": "none",
-            },
-            "PGTA, narrow corridor, push reward": BOX_NARROW_PUSH,
-            "no exchange, narrow corridor, push reward": {
-                **BOX_NARROW_PUSH,
-                "exchange.protocol": "none",
-            },
+            **_box_conditions("narrow corridor", BOX_NARROW, vehicles=True),
+            **_box_conditions("narrow corridor, 30-s lamps", BOX_NARROW_30),
+            **_box_conditions("narrow corridor, light reward", BOX_NARROW_LIGHT),
+            **_box_conditions("narrow corridor, push reward", BOX_NARROW_PUSH),
         },
         metrics={
             **LAMP_RESULT_METRICS,
@@ -798,16 +789,7 @@ robot-sensible rewards drives it.
         name="box_lanes",
         scenario="box_pushing",
         title="Box pushing toward the light, one robot alone with its box in each of six lanes",
-        conditions={
-            "PGTA, lanes": BOX_LANES,
-            "no exchange, lanes": {**BOX_LANES, "exchange.protocol": "none"},
-            "baseline, lanes": {**BOX_LANES, **dict(get_scenario("box_pushing").baseline)},
-            "light-only vehicle, lanes": {
-                **BOX_LANES,
-                **dict(get_scenario("box_pushing").baseline),
-                "controller.inputs": ["light"],
-            },
-        },
+        conditions=_box_conditions("lanes", BOX_LANES, vehicles=True),
         metrics={
             **LAMP_RESULT_METRICS,
             "mean_performance": "internal: PGTA energy (the push reward, integrated)",
