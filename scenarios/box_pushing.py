@@ -722,6 +722,18 @@ class BoxMeasures(Evaluator):
         self.last_wrong = int(state.get("wrong", 0))
 
 
+def ignored(cfg: Config, keys: list[str]) -> list[str]:
+    """A warning when lanes are set but genes cannot cross their walls."""
+    e = cfg.exchange
+    if "task.lanes" in keys and cfg.task.lanes > 1 and e.line_of_sight and e.protocol != "none":
+        return [
+            f"task.lanes = {cfg.task.lanes} with exchange.line_of_sight = true: no genes "
+            "cross the lane walls, so each robot evolves alone (set "
+            "exchange.line_of_sight = false and an exchange.range that spans the lanes)"
+        ]
+    return []
+
+
 SCENARIO = Scenario(
     name="box_pushing",
     summary="push boxes along a corridor toward a light (Sprinkhuizen-Kuyper; Lee et al.)",
@@ -757,6 +769,7 @@ SCENARIO = Scenario(
         "exchange.protocol": "none",
     },
     score=("external_box_progress", True),
+    ignored=ignored,
     doc=__doc__ or "",
 )
 

@@ -284,6 +284,11 @@ def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
     np.testing.assert_array_equal(dark[1], lit[1])
     with pytest.raises(ConfigError, match=r"robots.count = 4: equal to task.lanes \(3\)"):
         sc.world(sc.config({**LANES, "robots.count": 4}))
+    # lanes whose walls stop the genes: said, once the user sets task.lanes
+    sight = sc.config({**LANES, "exchange.line_of_sight": True})
+    (line,) = sc.warnings(sight, ["task.lanes"])
+    assert "no genes cross the lane walls" in line
+    assert sc.warnings(sc.config(LANES), ["task.lanes"]) == []
 
 
 def test_box_pushing_light_reward_is_a_choice_of_the_scenario():
