@@ -9,7 +9,7 @@ sensor stands out, a flat wall across all of them does not. (The papers describe
 edge-detector inputs; their exact definition was not available to us, so this is ours.)
 
 The four fitness variants of Sprinkhuizen-Kuyper et al. (``task.fitness``), global or
-local, internal or external, and three of ours:
+local, internal or external, and four of ours:
 
 ``local_internal`` (default)
     per step, Lee et al.'s form on what the robot senses: ``1 - [(1 - s) + (1 - v) + w] / 3``
@@ -38,6 +38,11 @@ local, internal or external, and three of ours:
     c the contact sensor): pushing needs touching. In the narrow corridor the robots
     earned ``local_light`` mostly by trailing another robot toward the lamp, which
     their front IR sensors see as they see a box (docs/box_reward_sources.py).
+``local_push_ahead``
+    ours: ``local_push`` with s the smaller of the two front readings (+-12 degrees),
+    something square ahead (:func:`local_push_ahead`). Alone in a lane
+    (``task.lanes``) the robots earned ``local_push`` by driving along a lane wall,
+    touching it, which one front sensor sees and the other does not.
 ``local_external`` / ``global_external``
     the true box velocity toward the light (per step), and Sprinkhuizen-Kuyper's
     ``f = d(B_T, B_0) - d(B_T, R_T) / 2`` (box displacement minus half the distance from
@@ -115,6 +120,7 @@ class Task:
             "local_light",
             "local_light_drive",
             "local_push",
+            "local_push_ahead",
             "local_external",
             "global_external",
         ),
@@ -163,8 +169,8 @@ def _refuse_external(fitness: str) -> None:
         raise ConfigError(
             "task.fitness",
             fitness,
-            "local_internal, global_internal, local_light, local_light_drive or "
-            "local_push: a robot "
+            "local_internal, global_internal, local_light, local_light_drive, local_push or "
+            "local_push_ahead: a robot "
             "cannot sense box positions, so an external fitness cannot drive embodied "
             "evolution (it is recorded as external_*)",
         )
@@ -569,6 +575,8 @@ def reward(cfg: Config):
         return lambda p: local_light_drive(p, floor)
     if fitness == "local_push":
         return lambda p: local_push(p, floor)
+    if fitness == "local_push_ahead":
+        return lambda p: local_push_ahead(p, floor)
     return local_internal if fitness == "local_internal" else global_internal
 
 
@@ -631,6 +639,21 @@ def local_push(p: Percepts, floor: float = 0.0) -> np.ndarray:
     pays pushing, and trailing only while bumping into the robot ahead.
     """
     return p.contact * local_light(p, floor)
+
+
+def local_push_ahead(p: Percepts, floor: float = 0.0) -> np.ndarray:
+    """Pushing something square ahead toward the light: ``c * min(s2, s3) * v * a``.
+
+    :func:`local_push` with the smaller of the two front IR readings (sensors 2 and 3,
+    12 degrees either side of the heading) instead of the larger. A box pushed
+    squarely covers both; a wall beside a robot that drives along it, touching it, is
+    seen by the front sensor on its side and not by the other, which points away from
+    it. Alone in a lane, robots earned :func:`local_push` that way (73 to 100 % of it
+    with nothing ahead, docs/box_reward_sources.py).
+    """
+    s = p.ir[:, 2:4].min(axis=1)
+    v = np.clip(p.speed, 0.0, 1.0)
+    return p.contact * s * v * _alignment(p, floor)
 
 
 class BoxMeasures(Evaluator):

@@ -225,6 +225,26 @@ def test_box_pushing_push_reward_pays_the_light_reward_only_when_touching():
     assert np.all(w.percepts.reward[w.percepts.contact == 0] == 0.0)
 
 
+def test_box_pushing_push_ahead_reward_needs_both_front_sensors():
+    """local_push_ahead = c * min(s2, s3) * v * a: a box pushed squarely (both front
+    sensors) pays, a wall beside a robot sliding along it (one sensor) pays its low
+    reading, nothing when not touching."""
+    from scenarios.box_pushing import local_push_ahead
+
+    ir = np.zeros((3, 8))
+    ir[0, 2:4] = (0.8, 0.6)  # a box ahead
+    ir[1, 2:4] = (0.9, 0.0)  # a wall on the left
+    ir[2, 2:4] = (0.8, 0.6)
+    p = make_percepts(
+        3,
+        ir=ir,
+        light=np.full((3, 2), 0.1),
+        speed=np.full(3, 0.5),
+        contact=np.array([1.0, 1.0, 0.0]),
+    )
+    np.testing.assert_allclose(local_push_ahead(p, 0.05), [0.3, 0.0, 0.0], rtol=0, atol=1e-12)
+
+
 LANES = {
     "robots.count": 3,
     "task.lanes": 3,
