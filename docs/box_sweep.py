@@ -162,6 +162,12 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
             ("push reward", "local_push", 0.005, 30.0),
             ("push reward", "local_push", 0.005, 120.0),
             ("light reward", "local_light", 0.005, 30.0),
+            # added after those four: alone in a lane the robots earned the push reward
+            # along the lane walls; the push-ahead reward needs both front sensors
+            ("push-ahead reward", "local_push_ahead", 0.00125, 30.0),
+            ("push-ahead reward", "local_push_ahead", 0.0025, 30.0),
+            ("push-ahead reward", "local_push_ahead", 0.005, 30.0),
+            ("push-ahead reward", "local_push_ahead", 0.0025, 120.0),
         )
     },
 }
@@ -500,6 +506,14 @@ the push reward at 0.005, 73 to 100 % of the reward came with neither a box nor 
 in front, that is from the lane walls, which the front IR sensors see, and touch, when a
 robot drives along a wall toward the lit lamp. The rule picks the push reward at 0.01
 with 120-s lamps (the highest box travel, 0.012, with energies near 0).
+
+The push-ahead reward (`local_push_ahead`, same day) is the push reward with the smaller
+of the two front readings (12 degrees either side of the heading) where the push reward
+takes the larger: a box pushed squarely covers both, a wall beside a robot driving
+along it only one. Four lane cells: thresholds 0.0025, 0.005 and 0.01 with 30-s lamps,
+0.005 with 120-s lamps. Rule, stated before they ran: as for the four lane cells above,
+the table's rule among these four picks the one run on ten seeds in results.md's lanes
+section, beside the conditions already there.
 
 ## The light reward without its noise floor
 
