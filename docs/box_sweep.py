@@ -515,6 +515,11 @@ along it only one. Four lane cells: thresholds 0.0025, 0.005 and 0.01 with 30-s 
 the table's rule among these four picks the one run on ten seeds in results.md's lanes
 section, beside the conditions already there.
 
+The four cells (same day): none eligible (best robot 0.02 to 0.33), box travel -0.010
+to 0.020 m per robot-minute, every interval across 0. The reward is now earned with the
+box ahead (84 % of it in the one run of the picked cell whose robots earn anything), but
+so rarely that no energy lives. The rule picks threshold 0.005 with 30-s lamps (0.020).
+
 ## The light reward without its noise floor
 
 The first version of `local_light` took a = min / max of the two readings whatever their

@@ -309,6 +309,9 @@ BOX_NARROW_PUSH = dict(
 # six lanes, one robot alone with its box in each: the lane cell the sweep's rule picked
 # (2026-12-24; none eligible, so the highest box travel), stated before these runs
 BOX_LANES = dict(LAMP_CELLS["lanes, push reward, energy 0.01, k 4, 120-s lamps"])
+# and the pick among the four lane cells on the push-ahead reward (none eligible, so the
+# highest box travel), stated before these runs
+BOX_LANES_AHEAD = dict(LAMP_CELLS["lanes, push-ahead reward, energy 0.005, k 4, 30-s lamps"])
 BOX_LANES_COMMENT = """
 In one shared corridor, the rewards that pay nothing for driving were earned by trailing
 or pushing the robot ahead (section above). Lee et al. and Sprinkhuizen-Kuyper et al.
@@ -337,6 +340,21 @@ tenth, where the box's share was 46 %. In the sweep's cells at lower thresholds,
 lived a little, the same: 73 to 100 % from the walls. Not reproduced: in lanes the
 reward ranks the pusher first, but six robots do not find pushing from random genomes
 in 40,000 steps, and what they find first is the wall.
+
+The last two conditions close that gap in the reward: the push-ahead reward
+(`local_push_ahead`) takes the smaller of the two front readings, so a wall beside the
+robot pays next to nothing and a box pushed squarely pays. It is the pick of its own
+four lane cells (none eligible; the highest box travel, threshold 0.005 with 30-s
+lamps), stated before these runs. Now what the robots earn comes from the box: in the
+four of ten runs whose frozen robots earn anything at all, 76 to 91 % of it was earned
+with the box ahead (8 % in a fifth, which earns almost nothing). But they earn very
+little (at most 0.003 a robot-step, against a threshold of 0.005), the energies stay
+near 0 (0.026 [-0.008, 0.059]) and the box travel is -0.002 [-0.017, 0.014] m per
+robot-minute against 0.002 [-0.001, 0.006] without exchange. Not reproduced: in lanes,
+with this reward, what is left is finding pushing at all. Six robots that start from
+random genomes and evolve for 40,000 steps (an hour of simulated time) do not push
+often enough for any energy to live, and with every energy near 0 every robot accepts
+what it hears, so nothing is selected.
 """
 
 
@@ -789,10 +807,13 @@ robot-sensible rewards drives it.
         name="box_lanes",
         scenario="box_pushing",
         title="Box pushing toward the light, one robot alone with its box in each of six lanes",
-        conditions=_box_conditions("lanes", BOX_LANES, vehicles=True),
+        conditions={
+            **_box_conditions("lanes", BOX_LANES, vehicles=True),
+            **_box_conditions("lanes, push-ahead reward", BOX_LANES_AHEAD),
+        },
         metrics={
             **LAMP_RESULT_METRICS,
-            "mean_performance": "internal: PGTA energy (the push reward, integrated)",
+            "mean_performance": "internal: PGTA energy (the condition's reward, integrated)",
         },
         plots=("external_pushed_per_robot_min", "mean_performance"),
         comment=BOX_LANES_COMMENT,
@@ -1660,8 +1681,8 @@ CLAIMS = [
         "box_lanes",
         "six corridors 0.3 m wide side by side (task.lanes = 6), walled apart, one robot and "
         "one box each, own lamps; genes between lanes without line of sight (range 2 m); "
-        "push reward, threshold 0.01",
-        _judge_lamps("lanes"),
+        "push reward, threshold 0.01, and the push-ahead reward (both front sensors)",
+        _judge_lamps("lanes", ("push-ahead reward",)),
     ),
 ]
 
