@@ -170,6 +170,18 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
             ("push-ahead reward", "local_push_ahead", 0.0025, 120.0),
         )
     },
+    # added after those: with the push-ahead reward earned at the box, too rarely for an
+    # energy to live; more robots (24 lanes) or three times as long
+    **{
+        f"lanes, push-ahead reward, energy {d / 0.5:g}, k 4, 30-s lamps, {tag}": _lamp_cell(
+            "local_push_ahead", 0.5, d, 4.0, switch=30.0, extra={**LANES_6, **more}
+        )
+        for d in (0.00125, 0.0025)
+        for tag, more in (
+            ("24 lanes", {"task.lanes": 24, "robots.count": 24}),
+            ("120,000 steps", {"run.steps": 120_000}),
+        )
+    },
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
@@ -200,6 +212,7 @@ def _settings(over: dict[str, Any]) -> str:
     lamps += f", corridor {over['task.width']:g} m wide" if "task.width" in over else ""
     lanes = over.get("task.lanes", 1)
     lamps += f", {lanes} lanes, exchange range {over['exchange.range']:g} m" if lanes > 1 else ""
+    lamps += f", {over['run.steps']} steps" if "run.steps" in over else ""
     return (
         f"fitness {over[FIT]}, gain {g:g}, decay {d:g} (threshold {d / g:g}), "
         f"k {over[K]:g}, floor {over[F]:g}{lamps}"
@@ -515,7 +528,12 @@ along it only one. Four lane cells: thresholds 0.0025, 0.005 and 0.01 with 30-s 
 the table's rule among these four picks the one run on ten seeds in results.md's lanes
 section, beside the conditions already there.
 
-The four cells (same day): none eligible (best robot 0.02 to 0.33), box travel -0.010
+Four more cells, added after those four and their ten-seed runs: the push-ahead reward
+at thresholds 0.0025 and 0.005 (30-s lamps) with 24 lanes and 24 robots, and with six
+lanes for 120,000 steps. Rule, stated before they ran: the table's rule among these
+four picks the one run on ten seeds in results.md's lanes section.
+
+The first four cells (same day): none eligible (best robot 0.02 to 0.33), box travel -0.010
 to 0.020 m per robot-minute, every interval across 0. The reward is now earned with the
 box ahead (84 % of it in the one run of the picked cell whose robots earn anything), but
 so rarely that no energy lives. The rule picks threshold 0.005 with 30-s lamps (0.020).
