@@ -182,6 +182,20 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
             ("120,000 steps", {"run.steps": 120_000}),
         )
     },
+    # added after the 24-lane pick's ten seeds: energies lived there and the reward came
+    # from the box, but the box travel did not rise clearly in 40,000 steps
+    **{
+        f"lanes, push-ahead reward, energy {d / 0.5:g}, k 4, 30-s lamps, 24 lanes, "
+        "120,000 steps": _lamp_cell(
+            "local_push_ahead",
+            0.5,
+            d,
+            4.0,
+            switch=30.0,
+            extra={**LANES_6, "task.lanes": 24, "robots.count": 24, "run.steps": 120_000},
+        )
+        for d in (0.00125, 0.0025)
+    },
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
@@ -532,6 +546,14 @@ Four more cells, added after those four and their ten-seed runs: the push-ahead 
 at thresholds 0.0025 and 0.005 (30-s lamps) with 24 lanes and 24 robots, and with six
 lanes for 120,000 steps. Rule, stated before they ran: the table's rule among these
 four picks the one run on ten seeds in results.md's lanes section.
+
+The four (same day): none eligible. With 24 lanes the energies begin to live (best
+robot 0.71 and 0.45 at thresholds 0.0025 and 0.005), for 120,000 steps with six lanes
+they do not (0.00 and 0.09); box travel -0.001 to 0.015 m per robot-minute, every
+interval across 0. The rule picks 24 lanes at threshold 0.0025 (0.015). Two more cells,
+added after its ten seeds (results.md): 24 lanes for 120,000 steps at thresholds 0.0025
+and 0.005. Rule, stated before they ran: the table's rule between these two picks the
+one run on ten seeds in results.md's lanes section.
 
 The first four cells (same day): none eligible (best robot 0.02 to 0.33), box travel -0.010
 to 0.020 m per robot-minute, every interval across 0. The reward is now earned with the
