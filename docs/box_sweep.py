@@ -555,6 +555,11 @@ added after its ten seeds (results.md): 24 lanes for 120,000 steps at thresholds
 and 0.005. Rule, stated before they ran: the table's rule between these two picks the
 one run on ten seeds in results.md's lanes section.
 
+The two (same day): running three times as long does not help. Energies 0.065 and
+0.005 (best robot 0.36 and 0.10, against 0.71 and 0.45 after 40,000 steps in the cells
+above), box travel 0.006 [-0.023, 0.034] and -0.011 [-0.025, 0.003]. The rule picks
+threshold 0.0025.
+
 The first four cells (same day): none eligible (best robot 0.02 to 0.33), box travel -0.010
 to 0.020 m per robot-minute, every interval across 0. The reward is now earned with the
 box ahead (84 % of it in the one run of the picked cell whose robots earn anything), but

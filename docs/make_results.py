@@ -26,6 +26,7 @@ import argparse
 import json
 import math
 import sys
+import textwrap
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -312,6 +313,15 @@ BOX_LANES = dict(LAMP_CELLS["lanes, push reward, energy 0.01, k 4, 120-s lamps"]
 # and the pick among the four lane cells on the push-ahead reward (none eligible, so the
 # highest box travel), stated before these runs
 BOX_LANES_AHEAD = dict(LAMP_CELLS["lanes, push-ahead reward, energy 0.005, k 4, 30-s lamps"])
+# and the pick among the four with 24 lanes or 120,000 steps (none eligible, so the
+# highest box travel), stated before these runs
+BOX_LANES_24 = dict(
+    LAMP_CELLS["lanes, push-ahead reward, energy 0.0025, k 4, 30-s lamps, 24 lanes"]
+)
+# and the pick between the two 24-lane cells of 120,000 steps, stated before these runs
+BOX_LANES_LONG = dict(
+    LAMP_CELLS["lanes, push-ahead reward, energy 0.0025, k 4, 30-s lamps, 24 lanes, 120,000 steps"]
+)
 BOX_LANES_COMMENT = """
 In one shared corridor, the rewards that pay nothing for driving were earned by trailing
 or pushing the robot ahead (section above). Lee et al. and Sprinkhuizen-Kuyper et al.
@@ -355,6 +365,31 @@ with this reward, what is left is finding pushing at all. Six robots that start 
 random genomes and evolve for 40,000 steps (an hour of simulated time) do not push
 often enough for any energy to live, and with every energy near 0 every robot accepts
 what it hears, so nothing is selected.
+
+So the next two conditions have 24 lanes and 24 robots (the pick of four cells with 24
+lanes or 120,000 steps: none eligible, the highest box travel; stated before these
+runs), push-ahead reward at threshold 0.0025. Selection now starts: the energies rise
+to 0.148 [0.061, 0.235] against 0.001 [-0.001, 0.003] without exchange (intervals
+apart), and frozen, the evolved robots earn their reward with the box ahead (47 to 91 %
+of it in seven of ten runs). The box travel does not follow clearly: 0.006 [-0.007,
+0.020] m per robot-minute against -0.001 [-0.004, 0.002] without exchange, intervals
+overlapping. More boxes reach an end wall than without exchange (0.014 [0.005, 0.023]
+per robot-minute at the dark end, 0.012 at the lit end), about as many at each: a box
+takes longer to push to an end than a lamp stays lit (30 s), so where it arrives says
+little; the box travel counts each metre toward the lamp lit at the time. Not
+reproduced, but the closest of all the box rows: with enough robots, a reward that the
+box alone pays is selected for.
+
+Three times as long does not carry it further. The last two conditions are the same 24
+lanes for 120,000 steps (the pick of two such cells, stated before these runs; their
+first 40,000 steps are those of the runs above, row for row, so in the figures the
+40,000-step curves lie under theirs): the
+energy at the end is 0.062 [0.014, 0.110] against 0.002 without exchange, lower than
+after 40,000 steps, and the box travel 0.004 [-0.003, 0.011] against 0.000 [-0.001,
+0.001]. Frozen, the robots of three of the ten runs earn half or more of their small
+reward at the box. Not reproduced: the reward that the box alone pays is selected, but
+it stays too rare for the population to hold on to it, and the boxes do not go toward
+the lit lamp more than without exchange.
 """
 
 
@@ -806,10 +841,13 @@ robot-sensible rewards drives it.
     Experiment(
         name="box_lanes",
         scenario="box_pushing",
-        title="Box pushing toward the light, one robot alone with its box in each of six lanes",
+        title="Box pushing toward the light, one robot alone with its box in each of six or "
+        "24 lanes",
         conditions={
             **_box_conditions("lanes", BOX_LANES, vehicles=True),
             **_box_conditions("lanes, push-ahead reward", BOX_LANES_AHEAD),
+            **_box_conditions("lanes, push-ahead reward, 24 lanes", BOX_LANES_24),
+            **_box_conditions("lanes, push-ahead reward, 24 lanes, 120,000 steps", BOX_LANES_LONG),
         },
         metrics={
             **LAMP_RESULT_METRICS,
@@ -1048,7 +1086,7 @@ def summarise(
             ax.fill_between(t / 60.0, ci[:, 1], ci[:, 2], alpha=0.2, color=colour)
         ax.set_xlabel("simulated time (min)")
         ax.set_ylabel(metric)
-        ax.set_title(exp.title, fontsize=9)
+        ax.set_title("\n".join(textwrap.wrap(exp.title, 70 if beside else 90)), fontsize=9)
         ax.grid(alpha=0.3)
         if beside:
             ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
@@ -1677,12 +1715,20 @@ CLAIMS = [
         _judge_lamps("narrow corridor", ("light reward", "push reward")),
     ),
     Claim(
-        "the same, one robot alone with its box in each of six lanes",
+        "the same, one robot alone with its box in each of six (or 24) lanes",
         "box_lanes",
         "six corridors 0.3 m wide side by side (task.lanes = 6), walled apart, one robot and "
         "one box each, own lamps; genes between lanes without line of sight (range 2 m); "
-        "push reward, threshold 0.01, and the push-ahead reward (both front sensors)",
-        _judge_lamps("lanes", ("push-ahead reward",)),
+        "push reward, threshold 0.01, and the push-ahead reward (both front sensors), also "
+        "with 24 lanes and 24 robots, for 40,000 and 120,000 steps",
+        _judge_lamps(
+            "lanes",
+            (
+                "push-ahead reward",
+                "push-ahead reward, 24 lanes",
+                "push-ahead reward, 24 lanes, 120,000 steps",
+            ),
+        ),
     ),
 ]
 
