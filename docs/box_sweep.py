@@ -196,6 +196,23 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
         )
         for d in (0.00125, 0.0025)
     },
+    # added after those: the 24-lane pick with lamps of 60 s (one push from the middle
+    # to an end takes longer than 30 s), a smaller mutation, or 48 lanes
+    **{
+        f"lanes, push-ahead reward, energy 0.0025, k 4, {tag}": _lamp_cell(
+            "local_push_ahead",
+            0.5,
+            0.00125,
+            4.0,
+            switch=sw,
+            extra={**LANES_6, "task.lanes": n, "robots.count": n, **more},
+        )
+        for tag, sw, n, more in (
+            ("60-s lamps, 24 lanes", 60.0, 24, {}),
+            ("30-s lamps, 24 lanes, sigma 0.05", 30.0, 24, {"mutation.sigma": 0.05}),
+            ("30-s lamps, 48 lanes", 30.0, 48, {}),
+        )
+    },
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
@@ -227,6 +244,7 @@ def _settings(over: dict[str, Any]) -> str:
     lanes = over.get("task.lanes", 1)
     lamps += f", {lanes} lanes, exchange range {over['exchange.range']:g} m" if lanes > 1 else ""
     lamps += f", {over['run.steps']} steps" if "run.steps" in over else ""
+    lamps += f", sigma {over['mutation.sigma']:g}" if "mutation.sigma" in over else ""
     return (
         f"fitness {over[FIT]}, gain {g:g}, decay {d:g} (threshold {d / g:g}), "
         f"k {over[K]:g}, floor {over[F]:g}{lamps}"
@@ -559,6 +577,13 @@ The two (same day): running three times as long does not help. Energies 0.065 an
 0.005 (best robot 0.36 and 0.10, against 0.71 and 0.45 after 40,000 steps in the cells
 above), box travel 0.006 [-0.023, 0.034] and -0.011 [-0.025, 0.003]. The rule picks
 threshold 0.0025.
+
+Three more, added after those two and their ten seeds: the 24-lane pick (threshold
+0.0025) with lamps of 60 s, since one push from the middle to an end takes longer than
+30 s; with a mutation sigma of 0.05 instead of 0.1; and with 48 lanes and 48 robots.
+Rule, stated before they ran: the table's rule among these three picks the one run on
+ten seeds in results.md's lanes section. (With this many conditions tried, a row that
+met the bar on one of them would say so.)
 
 The first four cells (same day): none eligible (best robot 0.02 to 0.33), box travel -0.010
 to 0.020 m per robot-minute, every interval across 0. The reward is now earned with the
