@@ -585,6 +585,10 @@ Rule, stated before they ran: the table's rule among these three picks the one r
 ten seeds in results.md's lanes section. (With this many conditions tried, a row that
 met the bar on one of them would say so.)
 
+The three (same day): with 60-s lamps the best robot's energy reaches 0.90 (the only
+eligible cell; box travel 0.019 [-0.039, 0.077]); sigma 0.05 gives 0.64 (0.027
+[-0.033, 0.087]) and 48 lanes 0.89 (0.005 [-0.000, 0.011]). The rule picks 60-s lamps.
+
 The first four cells (same day): none eligible (best robot 0.02 to 0.33), box travel -0.010
 to 0.020 m per robot-minute, every interval across 0. The reward is now earned with the
 box ahead (84 % of it in the one run of the picked cell whose robots earn anything), but

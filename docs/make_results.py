@@ -322,6 +322,11 @@ BOX_LANES_24 = dict(
 BOX_LANES_LONG = dict(
     LAMP_CELLS["lanes, push-ahead reward, energy 0.0025, k 4, 30-s lamps, 24 lanes, 120,000 steps"]
 )
+# and the pick among the three with 60-s lamps, sigma 0.05 or 48 lanes (the only one
+# eligible: best robot's energy 0.90), stated before these runs
+BOX_LANES_60 = dict(
+    LAMP_CELLS["lanes, push-ahead reward, energy 0.0025, k 4, 60-s lamps, 24 lanes"]
+)
 BOX_LANES_COMMENT = """
 In one shared corridor, the rewards that pay nothing for driving were earned by trailing
 or pushing the robot ahead (section above). Lee et al. and Sprinkhuizen-Kuyper et al.
@@ -390,6 +395,17 @@ after 40,000 steps, and the box travel 0.004 [-0.003, 0.011] against 0.000 [-0.0
 reward at the box. Not reproduced: the reward that the box alone pays is selected, but
 it stays too rare for the population to hold on to it, and the boxes do not go toward
 the lit lamp more than without exchange.
+
+The last two conditions are the 24 lanes with lamps of 60 s, the pick (the only
+eligible cell) of three that each changed one thing: lamps of 60 s, since one push
+from the middle to an end takes longer than 30 s, a smaller mutation (sigma 0.05), or
+48 lanes; stated before these runs. The energy ends at 0.097 [0.027, 0.167] against
+0.003 without exchange, the evolved robots earn 60 to 95 % of their reward at the box
+in six of ten runs, and the box travel is 0.006 [-0.005, 0.017] m per robot-minute
+against -0.000 [-0.004, 0.003]: intervals overlapping again. Not reproduced. Across
+the six lane conditions, PGTA selects a reward that only the box pays once there are
+enough robots, but the selected pushing stays too rare and too undirected to move the
+boxes toward the lit lamp measurably more than random genomes do.
 """
 
 
@@ -848,6 +864,7 @@ robot-sensible rewards drives it.
             **_box_conditions("lanes, push-ahead reward", BOX_LANES_AHEAD),
             **_box_conditions("lanes, push-ahead reward, 24 lanes", BOX_LANES_24),
             **_box_conditions("lanes, push-ahead reward, 24 lanes, 120,000 steps", BOX_LANES_LONG),
+            **_box_conditions("lanes, push-ahead reward, 24 lanes, 60-s lamps", BOX_LANES_60),
         },
         metrics={
             **LAMP_RESULT_METRICS,
@@ -1720,13 +1737,14 @@ CLAIMS = [
         "six corridors 0.3 m wide side by side (task.lanes = 6), walled apart, one robot and "
         "one box each, own lamps; genes between lanes without line of sight (range 2 m); "
         "push reward, threshold 0.01, and the push-ahead reward (both front sensors), also "
-        "with 24 lanes and 24 robots, for 40,000 and 120,000 steps",
+        "with 24 lanes and 24 robots, for 40,000 and 120,000 steps and with 60-s lamps",
         _judge_lamps(
             "lanes",
             (
                 "push-ahead reward",
                 "push-ahead reward, 24 lanes",
                 "push-ahead reward, 24 lanes, 120,000 steps",
+                "push-ahead reward, 24 lanes, 60-s lamps",
             ),
         ),
     ),
