@@ -98,6 +98,7 @@ def test_state_hash_script_prints_one_hash_per_case():
         "box_pushing:respawn",
         "box_pushing:two-lamps",
         "survival:stations-run-empty",
+        "box_pushing:lanes",
     ]  # appended, never inserted
     for line in lines:
         _, steps, state, extra = line.split()
