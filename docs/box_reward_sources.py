@@ -37,11 +37,20 @@ def _ahead(pos: np.ndarray, head: np.ndarray, other: np.ndarray, size: float, r:
 
 
 def sources(folder: Path, steps: int) -> dict[str, float]:
-    """The shares of the reward earned with a box, a robot or neither in front, the mean
-    reward per robot-step, and how far the boxes moved toward the lit lamp (m)."""
+    """The shares of the reward earned with a box, a robot or neither in front, and the
+    mean reward per robot-step.
+
+    Raises:
+        ConfigError: on RUN_DIR when the folder is not a box-pushing run.
+    """
+    from embodied.config import ConfigError
     from embodied.validate import load_run
 
     run = load_run(folder)
+    if run.scenario.name != "box_pushing":
+        raise ConfigError(
+            "RUN_DIR", str(folder), f"a box_pushing run (this is {run.scenario.name})"
+        )
     cfg = run.cfg.replace(**{"exchange.protocol": "none"})
     w = run.scenario.world(cfg)
     w.set_genomes(run.genomes[np.arange(w.n) % len(run.genomes)])
@@ -61,18 +70,41 @@ def sources(folder: Path, steps: int) -> dict[str, float]:
     return out
 
 
+def _label(folder: Path) -> str:
+    """A run's name in the table: a sweep's runs as <sweep>/<run>, others as given."""
+    folder = folder.resolve()
+    if folder.parent.name == "runs":
+        return f"{folder.parent.parent.name}/{folder.name}"
+    return folder.name
+
+
 def main(argv: list[str] | None = None) -> int:
+    from embodied.config import ConfigError
+
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", nargs="+", type=Path, help="run folders (each with genomes.npy)")
-    p.add_argument("--steps", type=int, default=3000, help="steps of the frozen trial")
+    p.add_argument("runs", nargs="+", type=Path, help="box_pushing run folders")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=3000,
+        help="steps of the frozen trial (default 3000: 300 s at the default 0.1-s step)",
+    )
     a = p.parse_args(argv)
+    if a.steps < 1:
+        p.error(f"--steps = {a.steps}: an integer >= 1")
+    rows = []
+    for folder in a.runs:  # every folder is read before the table starts
+        try:
+            rows.append((_label(folder), sources(folder, a.steps)))
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     print("| run | mean reward per robot-step | box in front | robot in front | neither |")
     print("|---|---|---|---|---|")
-    for folder in a.runs:
-        s = sources(folder, a.steps)
+    for label, s in rows:
         print(
-            f"| {folder.parent.parent.name}/{folder.name} | {s['reward']:.4f} | "
-            f"{s['box']:.2f} | {s['robot']:.2f} | {s['neither']:.2f} |"
+            f"| {label} | {s['reward']:.4f} | {s['box']:.2f} | {s['robot']:.2f} | "
+            f"{s['neither']:.2f} |"
         )
     return 0
 

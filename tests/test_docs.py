@@ -248,3 +248,32 @@ def test_held_out_line_reads_only_the_replicates_the_sweep_did_not_use(tmp_path)
     assert "on station 0.100 [0.100, 0.100] -> 1.100 [1.100, 1.100]" in line
     assert "time alive 5.000 [5.000, 5.000] -> 6.000 [6.000, 6.000] s" in line
     assert "evolved - random, 0.100 [0.100, 0.100]" in line
+
+
+def test_box_reward_sources_splits_a_box_run_and_refuses_other_folders(tmp_path, capsys):
+    """docs/box_reward_sources.py: one table row per box_pushing run, shares summing to
+    1; a folder that is not a box_pushing run is one line and exit 2, before any table."""
+    from embodied.runner import RunOptions, run_scenario
+    from embodied.scenario import get_scenario
+
+    sys.path.insert(0, str(ROOT / "docs"))
+    import box_reward_sources
+
+    runs = {}
+    for name in ("box_pushing", "phototaxis"):
+        sc = get_scenario(name)
+        cfg = sc.config({"run.steps": 60, "run.seed": 3})
+        opts = RunOptions(out=tmp_path / name, no_rrd=True, quiet=True)
+        assert run_scenario(sc, cfg, opts).exit_code == 0
+        runs[name] = tmp_path / name
+    assert box_reward_sources.main([str(runs["box_pushing"]), "--steps", "30"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 3 and out[2].startswith("| box_pushing |")
+    shares = [float(x) for x in out[2].strip("| ").split(" | ")[2:]]
+    assert sum(shares) == pytest.approx(1.0, abs=0.011)  # printed to two decimals
+    assert box_reward_sources.main([str(runs["phototaxis"])]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.strip() == (
+        f"error: RUN_DIR = '{runs['phototaxis']}': a box_pushing run (this is phototaxis)"
+    )
