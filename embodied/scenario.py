@@ -35,6 +35,7 @@ import numpy as np
 from embodied.arena import Arena
 from embodied.config import Config, ConfigError, build_config, ignored, load_toml
 from embodied.performance import Percepts
+from embodied.sensors import INPUT_GROUPS
 from embodied.world import InputGroup, Process, World
 
 __all__ = ["Evaluator", "Scenario", "get_scenario", "registry", "scale_for"]
@@ -96,7 +97,13 @@ class Scenario:
         data = load_toml(toml) if toml else {}
         flat = dict(self.defaults)
         base = build_config(flat, task_type=self.task)
-        return build_config(dict(overrides or {}), data=data, base=base, task_type=self.task)
+        cfg = build_config(dict(overrides or {}), data=data, base=base, task_type=self.task)
+        known = (*INPUT_GROUPS, *(g for g in self.inputs if g not in INPUT_GROUPS))
+        if any(g not in known for g in cfg.controller.inputs):  # as the world would, now
+            raise ConfigError(
+                "controller.inputs", cfg.controller.inputs, "groups from " + ", ".join(known)
+            )
+        return cfg
 
     def warnings(self, cfg: Config, keys: Iterable[str]) -> list[str]:
         """One line per key the user set (dotted) that ``cfg`` never reads: the library's

@@ -498,6 +498,7 @@ def _run_sweep_locked(
             return False  # retry once
         if result["status"] == "failed":
             prog.failed += 1
+            _note_failure(folder, result)
         return True
 
     if backend == "ray":
@@ -587,7 +588,21 @@ def _run_batches(
                 else:
                     failures[run["index"]] = result.get("error") or result["status"]
                     prog.failed += result["status"] == "failed"
+                    if result["status"] == "failed":
+                        _note_failure(out / run["folder"], result)
         prog.show()
+
+
+def _note_failure(folder: Path, result: dict[str, Any]) -> None:
+    """A run that failed before its runner wrote a summary (a configuration its world
+    refused, a crash) gets one saying so, so that the report counts it as failed and
+    results.csv names the error; a summary the runner wrote is left as it is."""
+    path = folder / "summary.json"
+    if path.exists():
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    keep = ("status", "error", "wall_time_s")
+    path.write_text(json.dumps({k: result.get(k) for k in keep}, indent=2) + "\n")
 
 
 # ----------------------------------------------------------------------------- report

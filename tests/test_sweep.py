@@ -183,6 +183,23 @@ def test_failed_run_is_reported_retried_and_the_sweep_finishes(tmp_path, capsys)
     assert "sensor exploded" in capsys.readouterr().err
 
 
+def test_a_run_its_world_refuses_counts_as_failed_and_the_sweep_exits_1(tmp_path, capsys):
+    """A run that fails before its runner writes a summary (here: more robots than the
+    arena holds, found when the world places them) is counted as failed, results.csv
+    names the error, and the command exits 1; a controller input the scenario lacks is
+    refused before anything is written (exit 2)."""
+    out = tmp_path / "s"
+    args = ["box_pushing", "--seeds", "1", "--steps", "10", "--quiet", "--out", str(out)]
+    crowd = ["--set", "robots.count=400", "--set", "arena.scale_with_robots=false"]
+    assert sweep_main([*args, *crowd]) == 1
+    (row,) = _numbers(out)
+    assert row["status"] == "failed" and "robots.count = 400" in row["error"]
+    bad = ["--set", "controller.inputs=[light]", "--out", str(tmp_path / "b")]
+    assert sweep_main([*args[:-2], *bad]) == 2
+    assert "controller.inputs = ('[light]',): groups from" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()
+
+
 def test_bad_sweep_input_exits_2(tmp_path, capsys):
     assert sweep_main(["phototaxis", "--grid", "exchange.rate", "--out", str(tmp_path / "a")]) == 2
     assert (
