@@ -98,7 +98,10 @@ class Scenario:
         flat = dict(self.defaults)
         base = build_config(flat, task_type=self.task)
         cfg = build_config(dict(overrides or {}), data=data, base=base, task_type=self.task)
-        known = (*INPUT_GROUPS, *(g for g in self.inputs if g not in INPUT_GROUPS))
+        extra = dict(self.inputs)
+        for proc in self.processes(cfg) if self.processes is not None else ():
+            extra.update(proc.inputs)  # groups a process provides (foraging's items)
+        known = (*INPUT_GROUPS, *(g for g in extra if g not in INPUT_GROUPS))
         if any(g not in known for g in cfg.controller.inputs):  # as the world would, now
             raise ConfigError(
                 "controller.inputs", cfg.controller.inputs, "groups from " + ", ".join(known)
