@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from embodied.config import set_args
 from embodied.scenario import BRAITENBERG as BASELINE
 from embodied.scenario import get_scenario
 
@@ -1014,12 +1015,6 @@ def _end_mean(rows: list[dict[str, float]], metric: str) -> float:
     return _nanmean([row.get(metric, math.nan) for row in tail])
 
 
-def _toml(v: Any) -> str:
-    if isinstance(v, list | tuple):
-        return "[" + ",".join(f'"{x}"' if isinstance(x, str) else str(x) for x in v) + "]"
-    return str(v)
-
-
 def _head_mean(rows: list[dict[str, float]], metric: str) -> float:
     """Mean of a metric over the first 10 % of a run's rows."""
     head = rows[: max(1, len(rows) // 10)]
@@ -1116,12 +1111,12 @@ def summarise(
         figs.append(name)
 
     lines = [f"## {exp.title}", ""]
-    cmd_fixed = " ".join(f"--set {k}={v}" for k, v in exp.fixed.items())
+    cmd_fixed = set_args(exp.fixed)
     lines.append("Reproduce one condition (each is a sweep; the script runs them all):")
     lines.append("")
     lines.append("```")
     for label, overrides in exp.conditions.items():
-        sets = " ".join(f"--set {k}={_toml(v)}" for k, v in overrides.items())
+        sets = set_args(overrides)
         parts = [f"embodied sweep {exp.scenario} --seeds {max(n.values())}", cmd_fixed, sets]
         parts.append(f"--out sweeps/results/{exp.name}/{_slug(label)}")
         lines.append(" ".join(p for p in parts if p) + f"   # {label}")

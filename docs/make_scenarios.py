@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from embodied.config import describe
+from embodied.config import describe, set_args
 from embodied.scenario import registry
 
 OUT = Path(__file__).with_name("scenarios.md")
@@ -33,7 +33,7 @@ def render() -> str:
             f"```\npython scenarios/{name}.py\nembodied run {name} --robots 100 --seed 3\n```\n"
         )
         if sc.baseline:
-            sets = " ".join(f"--set {k}={_toml(v)}" for k, v in sc.baseline.items())
+            sets = set_args(sc.baseline)
             parts.append(f"Hand-designed baseline: `python scenarios/{name}.py {sets}`\n")
         parts.append("Keys this scenario sets (others keep the library defaults):\n")
         parts.append("| key | value |\n|---|---|")

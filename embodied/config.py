@@ -16,7 +16,9 @@ from __future__ import annotations
 import dataclasses
 import decimal
 import importlib
+import json
 import math
+import shlex
 import tomllib
 import typing
 from collections.abc import Iterable, Iterator, Mapping
@@ -50,6 +52,7 @@ __all__ = [
     "load_toml",
     "param",
     "parse_set",
+    "set_args",
 ]
 
 
@@ -941,6 +944,28 @@ def parse_set(items: list[str] | tuple[str, ...]) -> dict[str, Any]:
             value = raw  # "9007199254740993.0": a float would round it; the text is exact
         out[key] = value
     return out
+
+
+def set_args(overrides: Mapping[str, Any]) -> str:
+    """``--set key=value`` words for ``overrides``, each quoted for a POSIX shell when
+    it needs it, that :func:`parse_set` reads back as the same values: the inverse of
+    ``--set`` for commands printed in docs and messages (a list such as
+    ``controller.inputs=["ir","light"]`` lost its quotes to the shell before)."""
+    return " ".join(f"--set {shlex.quote(f'{k}={_set_value(v)}')}" for k, v in overrides.items())
+
+
+def _set_value(v: Any) -> str:
+    """A value as ``--set`` text: TOML, and a string bare unless TOML would read it as
+    something else."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return v if parse_set([f"v={v}"])["v"] == v else json.dumps(v)
+    if isinstance(v, list | tuple):
+        return (
+            "[" + ",".join(json.dumps(x) if isinstance(x, str) else _set_value(x) for x in v) + "]"
+        )
+    return str(v)
 
 
 def _walk(cls: type, obj: Any, prefix: str) -> Iterator[tuple[str, Any, dataclasses.Field, Any]]:

@@ -142,3 +142,32 @@ def test_describe_lists_every_leaf_with_unit_and_range():
     assert "pgta" in byk["exchange.protocol"][3]
     assert byk["energy.enabled"][3] == "true or false"  # not "a finite boolean"
     assert byk["controller.inputs"][3] == "a list of strings"
+
+
+def test_set_args_survive_a_shell_and_read_back_as_the_same_values():
+    """set_args is parse_set's inverse through a POSIX shell: a list of strings keeps
+    its quotes, booleans are TOML's, a string that TOML would read as a number stays a
+    string."""
+    import shlex
+    import subprocess
+
+    from embodied.config import parse_set, set_args
+
+    values = {
+        "controller.inputs": ["ir", "light"],
+        "task.respawn": True,
+        "performance.decay": 0.00125,
+        "robots.count": 24,
+        "task.lamps": "alternate",
+        "x.text": "1.5",
+    }
+    line = set_args(values)
+    assert '--set \'controller.inputs=["ir","light"]\'' in line and "=true" in line
+    words = subprocess.run(
+        ["sh", "-c", f'for w in {line}; do printf "%s\\n" "$w"; done'],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()
+    assert words == shlex.split(line)
+    assert parse_set(words[1::2]) == values
