@@ -300,7 +300,8 @@ def report(work: Path, docs: Path) -> str | None:
     steps = get_scenario("box_pushing").defaults["run.steps"]
     lines = [
         HEADER.format(stamp=time.strftime("%Y-%m-%d"), reach=REACH),
-        f"{max(seeds, seeds2)} seeds per cell, {steps} steps per run, "
+        f"{max(seeds, seeds2)} seeds per cell, {steps} steps per run unless a cell says "
+        "otherwise, "
         f"{(cpu + cpu2) / 60:.0f} CPU-minutes. End = last 10 % of the run.",
         "",
         "## One lamp (the scenario's defaults)",
@@ -560,18 +561,24 @@ along it only one. Four lane cells: thresholds 0.0025, 0.005 and 0.01 with 30-s 
 the table's rule among these four picks the one run on ten seeds in results.md's lanes
 section, beside the conditions already there.
 
+The four push-ahead cells (same day): none eligible (best robot 0.02 to 0.33), box
+travel -0.010 to 0.020 m per robot-minute, every interval across 0. The reward is now
+earned with the box ahead (84 % of it in the one run of the picked cell whose robots
+earn anything), but so rarely that no energy lives. The rule picks threshold 0.005 with
+30-s lamps (0.020).
+
 Four more cells, added after those four and their ten-seed runs: the push-ahead reward
 at thresholds 0.0025 and 0.005 (30-s lamps) with 24 lanes and 24 robots, and with six
 lanes for 120,000 steps. Rule, stated before they ran: the table's rule among these
 four picks the one run on ten seeds in results.md's lanes section.
 
-The four (same day): none eligible. With 24 lanes the energies begin to live (best
-robot 0.71 and 0.45 at thresholds 0.0025 and 0.005), for 120,000 steps with six lanes
-they do not (0.00 and 0.09); box travel -0.001 to 0.015 m per robot-minute, every
-interval across 0. The rule picks 24 lanes at threshold 0.0025 (0.015). Two more cells,
-added after its ten seeds (results.md): 24 lanes for 120,000 steps at thresholds 0.0025
-and 0.005. Rule, stated before they ran: the table's rule between these two picks the
-one run on ten seeds in results.md's lanes section.
+The four with 24 lanes or 120,000 steps (same day): none eligible. With 24 lanes the
+energies begin to live (best robot 0.71 and 0.45 at thresholds 0.0025 and 0.005), for
+120,000 steps with six lanes they do not (0.00 and 0.09); box travel -0.001 to 0.015 m
+per robot-minute, every interval across 0. The rule picks 24 lanes at threshold 0.0025
+(0.015). Two more cells, added after its ten seeds (results.md): 24 lanes for 120,000
+steps at thresholds 0.0025 and 0.005. Rule, stated before they ran: the table's rule
+between these two picks the one run on ten seeds in results.md's lanes section.
 
 The two (same day): running three times as long does not help. Energies 0.065 and
 0.005 (best robot 0.36 and 0.10, against 0.71 and 0.45 after 40,000 steps in the cells
@@ -585,14 +592,9 @@ Rule, stated before they ran: the table's rule among these three picks the one r
 ten seeds in results.md's lanes section. (With this many conditions tried, a row that
 met the bar on one of them would say so.)
 
-The three (same day): with 60-s lamps the best robot's energy reaches 0.90 (the only
+The three (same day): with 60-s lamps the best robot's energy reaches 0.9002 (the only
 eligible cell; box travel 0.019 [-0.039, 0.077]); sigma 0.05 gives 0.64 (0.027
 [-0.033, 0.087]) and 48 lanes 0.89 (0.005 [-0.000, 0.011]). The rule picks 60-s lamps.
-
-The first four cells (same day): none eligible (best robot 0.02 to 0.33), box travel -0.010
-to 0.020 m per robot-minute, every interval across 0. The reward is now earned with the
-box ahead (84 % of it in the one run of the picked cell whose robots earn anything), but
-so rarely that no energy lives. The rule picks threshold 0.005 with 30-s lamps (0.020).
 
 ## The light reward without its noise floor
 

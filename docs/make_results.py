@@ -357,7 +357,7 @@ lived a little, the same: 73 to 100 % from the walls. Not reproduced: in lanes t
 reward ranks the pusher first, but six robots do not find pushing from random genomes
 in 40,000 steps, and what they find first is the wall.
 
-The last two conditions close that gap in the reward: the push-ahead reward
+The fifth and sixth conditions close that gap in the reward: the push-ahead reward
 (`local_push_ahead`) takes the smaller of the two front readings, so a wall beside the
 robot pays next to nothing and a box pushed squarely pays. It is the pick of its own
 four lane cells (none eligible; the highest box travel, threshold 0.005 with 30-s
@@ -372,7 +372,7 @@ random genomes and evolve for 40,000 steps (an hour of simulated time) do not pu
 often enough for any energy to live, and with every energy near 0 every robot accepts
 what it hears, so nothing is selected.
 
-So the next two conditions have 24 lanes and 24 robots (the pick of four cells with 24
+So the seventh and eighth conditions have 24 lanes and 24 robots (the pick of four cells with 24
 lanes or 120,000 steps: none eligible, the highest box travel; stated before these
 runs), push-ahead reward at threshold 0.0025. Selection now starts: the energies rise
 to 0.148 [0.061, 0.235] against 0.001 [-0.001, 0.003] without exchange (intervals
@@ -383,30 +383,30 @@ overlapping. More boxes reach an end wall than without exchange (0.014 [0.005, 0
 per robot-minute at the dark end, 0.012 at the lit end), about as many at each: a box
 takes longer to push to an end than a lamp stays lit (30 s), so where it arrives says
 little; the box travel counts each metre toward the lamp lit at the time. Not
-reproduced, but the closest of all the box rows: with enough robots, a reward that the
-box alone pays is selected for.
+reproduced, but the first box condition where PGTA selects a reward that only the box
+pays.
 
-Three times as long does not carry it further. The last two conditions are the same 24
-lanes for 120,000 steps (the pick of two such cells, stated before these runs; their
-first 40,000 steps are those of the runs above, row for row, so in the figures the
-40,000-step curves lie under theirs): the
-energy at the end is 0.062 [0.014, 0.110] against 0.002 without exchange, lower than
-after 40,000 steps, and the box travel 0.004 [-0.003, 0.011] against 0.000 [-0.001,
-0.001]. Frozen, the robots of three of the ten runs earn half or more of their small
-reward at the box. Not reproduced: the reward that the box alone pays is selected, but
-it stays too rare for the population to hold on to it, and the boxes do not go toward
-the lit lamp more than without exchange.
+Three times as long does not carry it further. The ninth and tenth conditions are the
+same 24 lanes for 120,000 steps (the pick of two such cells, stated before these runs;
+their first 40,000 steps are those of the runs above, row for row, so in the figures the
+40,000-step curves lie under theirs): the energy at the end is 0.062 [0.014, 0.110]
+against 0.002 without exchange, no higher than after 40,000 steps (0.148 [0.061,
+0.235]), and the box travel 0.004 [-0.003, 0.011] against 0.000 [-0.001, 0.001]. Frozen,
+the robots of three of the ten runs earn half or more of their small reward at the box.
+Not reproduced: the reward that the box alone pays is selected, but it stays too rare
+for the population to hold on to it, and the boxes do not go toward the lit lamp more
+than without exchange.
 
-The last two conditions are the 24 lanes with lamps of 60 s, the pick (the only
-eligible cell) of three that each changed one thing: lamps of 60 s, since one push
-from the middle to an end takes longer than 30 s, a smaller mutation (sigma 0.05), or
-48 lanes; stated before these runs. The energy ends at 0.097 [0.027, 0.167] against
-0.003 without exchange, the evolved robots earn 60 to 95 % of their reward at the box
-in six of ten runs, and the box travel is 0.006 [-0.005, 0.017] m per robot-minute
-against -0.000 [-0.004, 0.003]: intervals overlapping again. Not reproduced. Across
-the six lane conditions, PGTA selects a reward that only the box pays once there are
-enough robots, but the selected pushing stays too rare and too undirected to move the
-boxes toward the lit lamp measurably more than random genomes do.
+The last two conditions are the 24 lanes with lamps of 60 s, the pick (the only eligible
+cell) of three that each changed one thing: lamps of 60 s, since one push from the
+middle to an end takes longer than 30 s, a smaller mutation (sigma 0.05), or 48 lanes;
+stated before these runs. The energy ends at 0.097 [0.027, 0.167] against 0.003 without
+exchange, the evolved robots earn 60 to 95 % of their reward at the box in six of ten
+runs, and the box travel is 0.006 [-0.005, 0.017] m per robot-minute against -0.000
+[-0.004, 0.003]: intervals overlapping again. Not reproduced. Across the five PGTA
+conditions in lanes, PGTA selects a reward that only the box pays once there are enough
+robots, but the selected pushing stays too rare and too undirected to move the boxes
+toward the lit lamp measurably more than random genomes do.
 """
 
 
@@ -450,12 +450,12 @@ avoider above the pusher, in the narrow corridor as in the wide one, and PGTA ev
 what it ranks. Box pushing would need a reward a robot can sense that pays
 pushing more than driving, and we have not found one.
 
-The last two conditions are the narrow cell with lamps of 30 s, which joined the sweep
-after these runs and which its rule would have picked (the only narrow cell whose best
-robot reaches energy 0.9): a robot that pushed the box to the lit end waits less for the
-switch. The energy lives better (0.60 [0.48, 0.73] against 0.05 without exchange) and
-the box travel does not: 0.004 [-0.000, 0.009] m per robot-minute against 0.003 [-0.003,
-0.009] without exchange. Not reproduced either.
+The fifth and sixth conditions are the narrow cell with lamps of 30 s, which joined the
+sweep after these runs and which its rule would have picked (the only narrow cell whose
+best robot reaches energy 0.9): a robot that pushed the box to the lit end waits less
+for the switch. The energy lives better (0.60 [0.48, 0.73] against 0.05 without
+exchange) and the box travel does not: 0.004 [-0.000, 0.009] m per robot-minute against
+0.003 [-0.003, 0.009] without exchange. Not reproduced either.
 
 The last four conditions (2026-12-24) try two rewards that pay nothing for driving, each
 the pick of its own four sweep cells, stated before these runs (box-sweep.md). The
@@ -483,7 +483,7 @@ reward built from these sensors tells it from a box. Lee et al. and Sprinkhuizen
 et al. evolved one robot alone with its box, where the only thing ahead that moves is
 the box; embodied evolution needs robots that meet. A layout that keeps each robot
 alone with its box while genes still pass (lanes, with exchange across their walls) is
-the test this points to; it is not built.
+the test this points to: the next section.
 """
 LAMP_RESULT_METRICS = {
     "mean_performance": "internal: PGTA energy (the light-drive reward, integrated)",
@@ -1093,7 +1093,9 @@ def summarise(
             if band is None:
                 continue
             _, t, ci, used = band
-            colour = f"C{i % 10}"
+            # more than ten conditions: tab20's pairs (a condition and its control in
+            # two shades of one hue) instead of the ten-colour cycle repeating
+            colour = plt.cm.tab20(i % 20) if len(runs) > 10 else f"C{i % 10}"
             ax.plot(t / 60.0, ci[:, 0], label=f"{label} (n={used})", color=colour)
             ax.fill_between(t / 60.0, ci[:, 1], ci[:, 2], alpha=0.2, color=colour)
         ax.set_xlabel("simulated time (min)")
