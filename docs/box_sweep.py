@@ -68,6 +68,8 @@ LANES_6 = {  # six such corridors side by side, one robot each, genes across the
     "exchange.line_of_sight": False,
     "exchange.range": 2.0,
 }
+LANES_24 = {"task.lanes": 24, "robots.count": 24}
+LONG = {"run.steps": 120_000}
 
 
 def _narrow_label(reward: str, decay: float, switch: float) -> str:
@@ -170,47 +172,24 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
             ("push-ahead reward", "local_push_ahead", 0.0025, 120.0),
         )
     },
-    # added after those: with the push-ahead reward earned at the box, too rarely for an
-    # energy to live; more robots (24 lanes) or three times as long
+    # added after those: the push-ahead reward was earned at the box, too rarely for an
+    # energy to live; so more robots (24 lanes) or three times as long, then both; then
+    # the 24-lane pick with lamps of 60 s (one push from the middle to an end takes
+    # longer than 30 s), a smaller mutation, or 48 lanes
     **{
-        f"lanes, push-ahead reward, energy {d / 0.5:g}, k 4, 30-s lamps, {tag}": _lamp_cell(
-            "local_push_ahead", 0.5, d, 4.0, switch=30.0, extra={**LANES_6, **more}
+        f"lanes, push-ahead reward, energy {d / 0.5:g}, k 4, {sw:g}-s lamps, {tag}": _lamp_cell(
+            "local_push_ahead", 0.5, d, 4.0, switch=sw, extra={**LANES_6, **more}
         )
-        for d in (0.00125, 0.0025)
-        for tag, more in (
-            ("24 lanes", {"task.lanes": 24, "robots.count": 24}),
-            ("120,000 steps", {"run.steps": 120_000}),
-        )
-    },
-    # added after the 24-lane pick's ten seeds: energies lived there and the reward came
-    # from the box, but the box travel did not rise clearly in 40,000 steps
-    **{
-        f"lanes, push-ahead reward, energy {d / 0.5:g}, k 4, 30-s lamps, 24 lanes, "
-        "120,000 steps": _lamp_cell(
-            "local_push_ahead",
-            0.5,
-            d,
-            4.0,
-            switch=30.0,
-            extra={**LANES_6, "task.lanes": 24, "robots.count": 24, "run.steps": 120_000},
-        )
-        for d in (0.00125, 0.0025)
-    },
-    # added after those: the 24-lane pick with lamps of 60 s (one push from the middle
-    # to an end takes longer than 30 s), a smaller mutation, or 48 lanes
-    **{
-        f"lanes, push-ahead reward, energy 0.0025, k 4, {tag}": _lamp_cell(
-            "local_push_ahead",
-            0.5,
-            0.00125,
-            4.0,
-            switch=sw,
-            extra={**LANES_6, "task.lanes": n, "robots.count": n, **more},
-        )
-        for tag, sw, n, more in (
-            ("60-s lamps, 24 lanes", 60.0, 24, {}),
-            ("30-s lamps, 24 lanes, sigma 0.05", 30.0, 24, {"mutation.sigma": 0.05}),
-            ("30-s lamps, 48 lanes", 30.0, 48, {}),
+        for d, sw, tag, more in (
+            (0.00125, 30.0, "24 lanes", LANES_24),
+            (0.00125, 30.0, "120,000 steps", LONG),
+            (0.0025, 30.0, "24 lanes", LANES_24),
+            (0.0025, 30.0, "120,000 steps", LONG),
+            (0.00125, 30.0, "24 lanes, 120,000 steps", {**LANES_24, **LONG}),
+            (0.0025, 30.0, "24 lanes, 120,000 steps", {**LANES_24, **LONG}),
+            (0.00125, 60.0, "24 lanes", LANES_24),
+            (0.00125, 30.0, "24 lanes, sigma 0.05", {**LANES_24, "mutation.sigma": 0.05}),
+            (0.00125, 30.0, "48 lanes", {"task.lanes": 48, "robots.count": 48}),
         )
     },
 }
