@@ -35,8 +35,7 @@ import numpy as np
 from embodied.arena import Arena
 from embodied.config import Config, ConfigError, build_config, ignored, load_toml
 from embodied.performance import Percepts
-from embodied.sensors import INPUT_GROUPS
-from embodied.world import InputGroup, Process, World
+from embodied.world import InputGroup, Process, World, check_inputs
 
 __all__ = ["Evaluator", "Scenario", "get_scenario", "registry", "scale_for"]
 
@@ -101,11 +100,7 @@ class Scenario:
         extra = dict(self.inputs)
         for proc in self.processes(cfg) if self.processes is not None else ():
             extra.update(proc.inputs)  # groups a process provides (foraging's items)
-        known = (*INPUT_GROUPS, *(g for g in extra if g not in INPUT_GROUPS))
-        if any(g not in known for g in cfg.controller.inputs):  # as the world would, now
-            raise ConfigError(
-                "controller.inputs", cfg.controller.inputs, "groups from " + ", ".join(known)
-            )
+        check_inputs(cfg.controller.inputs, extra)  # as the world would, before any run
         return cfg
 
     def warnings(self, cfg: Config, keys: Iterable[str]) -> list[str]:

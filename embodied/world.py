@@ -47,7 +47,7 @@ State (N robots, G genes, M movable objects):
 from __future__ import annotations
 
 import zlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -126,6 +126,18 @@ class Process(Protocol):
     def state_dict(self) -> dict[str, Any]: ...
     def load_state_dict(self, state: dict[str, Any]) -> None: ...
     def fresh(self) -> Process: ...  # an unbound copy with the same settings
+
+
+def check_inputs(groups: Sequence[str], extra: Iterable[str]) -> None:
+    """Refuse a ``controller.inputs`` group that is neither built in nor in ``extra``
+    (the scenario's and its processes' groups).
+
+    Raises:
+        ConfigError: on ``controller.inputs``, naming the groups allowed.
+    """
+    known = (*INPUT_GROUPS, *(g for g in extra if g not in INPUT_GROUPS))
+    if any(g not in known for g in groups):
+        raise ConfigError("controller.inputs", groups, "groups from " + ", ".join(known))
 
 
 class NumericalError(RuntimeError):
@@ -444,7 +456,7 @@ class World:
         cfg = self.cfg
         names: list[str] = []
         spans: dict[str, tuple[int, int]] = {}
-        known = (*INPUT_GROUPS, *self.extra_groups)
+        check_inputs(cfg.controller.inputs, self.extra_groups)
         for group in cfg.controller.inputs:
             start = len(names)
             if group == "ir":
@@ -457,12 +469,8 @@ class World:
             elif group in self.extra_groups:
                 g = self.extra_groups[group]
                 names += list(g.names) if g.names else [f"{group}{k}" for k in range(g.width)]
-            elif group in INPUT_GROUPS:
+            else:  # a built-in scalar group (check_inputs refused the rest)
                 names.append(group)
-            else:
-                raise ConfigError(
-                    "controller.inputs", cfg.controller.inputs, "groups from " + ", ".join(known)
-                )
             spans[group] = (start, len(names))
         self.input_spans = spans
         # built-in groups by their index in INPUT_GROUPS (filled by _percepts_to_inputs),
