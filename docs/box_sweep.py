@@ -192,6 +192,21 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
             (0.00125, 30.0, "48 lanes", {"task.lanes": 48, "robots.count": 48}),
         )
     },
+    # added after those (2026-12-24, later): the papers' own measure, the motion of the
+    # robot's box toward the lit lamp read by the arena (local_external, lanes only), to
+    # tell whether PGTA selects pushing when it is paid exactly for it
+    **{
+        f"lanes, external reward, energy {d / 0.5:g}, k 4, 30-s lamps{tag}": _lamp_cell(
+            "local_external", 0.5, d, 4.0, switch=30.0, extra={**LANES_6, **more}
+        )
+        for d, tag, more in (
+            (0.00125, "", {}),
+            (0.005, "", {}),
+            (0.025, "", {}),
+            (0.005, ", 24 lanes", LANES_24),
+            (0.025, ", 24 lanes", LANES_24),
+        )
+    },
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
@@ -574,6 +589,21 @@ met the bar on one of them would say so.)
 The three (same day): with 60-s lamps the best robot's energy reaches 0.9002 (the only
 eligible cell; box travel 0.019 [-0.039, 0.077]); sigma 0.05 gives 0.64 (0.027
 [-0.033, 0.087]) and 48 lanes 0.89 (0.005 [-0.000, 0.011]). The rule picks 60-s lamps.
+
+## The papers' own measure (2026-12-24, later)
+
+Every reward above is what a robot can sense, and none made the box go toward the lit
+lamp. Lee et al. and Sprinkhuizen-Kuyper et al. scored a robot by the box's motion,
+measured from outside. `task.fitness = local_external` pays each robot that measure:
+the distance its lane's box moved toward the lit lamp in a step, over the distance the
+robot drives in a step at top speed, clipped to [0, 1]. The arena reads it, not the
+robot, so this is not embodied evolution's own reward; it asks whether PGTA selects
+box pushing when paid exactly for it, which tells a reward that misleads from a search
+that does not find. Five cells on the lanes layout with 30-s lamps: thresholds 0.0025,
+0.01 and 0.05 with six lanes, 0.01 and 0.05 with 24. Rule, stated before they ran: the
+table's rule among these five picks the one run on ten seeds in results.md's section
+on the papers' measure, beside no exchange and both vehicles on the same layout, judged
+by the lanes' rule.
 
 ## The light reward without its noise floor
 

@@ -43,12 +43,20 @@ local, internal or external, and four of ours:
     something square ahead (:func:`local_push_ahead`). Alone in a lane
     (``task.lanes``) the robots earned ``local_push`` by driving along a lane wall,
     touching it, which one front sensor sees and the other does not.
-``local_external`` / ``global_external``
-    the true box velocity toward the light (per step), and Sprinkhuizen-Kuyper's
-    ``f = d(B_T, B_0) - d(B_T, R_T) / 2`` (box displacement minus half the distance from
-    box to nearest robot). A robot cannot sense either, so they cannot drive embodied
-    evolution: choosing them is refused with that explanation. Both are recorded every
-    interval as ``external_box_speed`` and ``external_sk_fitness``, with
+``local_external``
+    the true velocity of the robot's own box toward the lit lamp, per step, as a
+    fraction of the robot's top speed (clipped to [0, 1]): Sprinkhuizen-Kuyper et al.'s
+    local external fitness, the papers' measure of success, read by the arena (an
+    overhead camera) and not by the robot. So it is not embodied evolution's own
+    reward: it asks whether PGTA selects box pushing when told exactly what the papers
+    counted. It needs ``task.lanes`` (at least two) and ``task.lamps = alternate``, where
+    each box has one robot to credit (lane k's robot and its boxes); in a shared corridor
+    no box belongs to one robot, and choosing it there is refused with that explanation.
+``global_external``
+    Sprinkhuizen-Kuyper's ``f = d(B_T, B_0) - d(B_T, R_T) / 2`` (box displacement minus
+    half the distance from box to nearest robot), a measure at the end of a trial; PGTA
+    has no trials, so it cannot drive evolution here and choosing it is refused. It is
+    recorded every interval as ``external_sk_fitness``, with ``external_box_speed`` and
     ``external_box_progress`` (mean box displacement toward the light, m).
 
 The reward feeds PGTA's virtual energy (``performance.route = energy``, ``e += (0.1 r -
@@ -124,7 +132,8 @@ class Task:
             "local_external",
             "global_external",
         ),
-        doc="which fitness variant drives evolution (external ones are recorded only)",
+        doc="which fitness variant drives evolution (global_external is recorded only; "
+        "local_external, the arena's measure, only with task.lanes and two lamps)",
     )
     length: float = param(3.0, unit="m", lo=0.5, doc="corridor length for 6 robots")
     width: float = param(0.6, unit="m", lo=0.2, doc="corridor width")
@@ -164,15 +173,27 @@ class Task:
     )
 
 
-def _refuse_external(fitness: str) -> None:
-    if fitness.endswith("external"):
+INTERNAL = "local_internal, global_internal, local_light, local_light_drive, local_push or "
+INTERNAL += "local_push_ahead"
+
+
+def _refuse_external(t: Task) -> None:
+    """Refuse an external fitness where it cannot be one robot's reward."""
+    if t.fitness == "global_external":
         raise ConfigError(
             "task.fitness",
-            fitness,
-            "local_internal, global_internal, local_light, local_light_drive, local_push or "
-            "local_push_ahead: a robot "
-            "cannot sense box positions, so an external fitness cannot drive embodied "
-            "evolution (it is recorded as external_*)",
+            t.fitness,
+            f"{INTERNAL}, or local_external with task.lanes: Sprinkhuizen-Kuyper's f is "
+            "measured at the end of a trial and PGTA has no trials (it is recorded as "
+            "external_sk_fitness)",
+        )
+    if t.fitness == "local_external" and (t.lanes < 2 or t.lamps != "alternate"):
+        raise ConfigError(
+            "task.fitness",
+            t.fitness,
+            f"{INTERNAL}; local_external needs task.lanes >= 2 and task.lamps = alternate, "
+            "where each box has one robot to credit (a robot cannot sense box positions, "
+            "and in a shared corridor no box belongs to one robot)",
         )
 
 
@@ -234,7 +255,7 @@ def _box_places(t: Task, count: int, length: float, width: float) -> list[tuple[
 
 def arena(cfg: Config) -> Arena:
     t = cfg.task
-    _refuse_external(t.fitness)
+    _refuse_external(t)
     _check_layout(t)
     if t.lamps == "alternate" and t.respawn and t.goal >= MIDDLE[0] * t.length:
         raise ConfigError(
@@ -432,6 +453,11 @@ class Lamps:
     of the corridor (x in [0.3, 0.7] of its length) drawn from the ``task`` stream; so
     boxes do not pile up at the ends, and a box left at the dark end is not delivered
     for free when its lamp lights.
+
+    With ``task.fitness = local_external`` the process also writes each robot's reward
+    (``world.reward``): the distance its lane's boxes moved toward the lit lamp this
+    step, over the distance the robot covers in a step at top speed, clipped to [0, 1]
+    (robot k is alone in lane k, whose boxes are the k-th block of the objects).
     """
 
     def __init__(self, cfg: Config) -> None:
@@ -444,6 +470,9 @@ class Lamps:
         self.x0, self.x1, self.level = 0.0, cfg.task.length, cfg.task.intensity
         self.lights = np.zeros((0, 3))
         self.lit = 1  # index of the lit lamp: 0 near end (x = 0), 1 far end
+        self.credit = cfg.task.fitness == "local_external"
+        self.stride = cfg.robot.max_speed * cfg.run.dt  # m a robot drives in a step
+        self.lanes = cfg.task.lanes
         self.toward = np.zeros(0)
         self.prev = np.zeros(0)
         self.delivered = np.zeros(0, dtype=np.int64)
@@ -482,8 +511,11 @@ class Lamps:
         return 1.0 if self.lit == 1 else -1.0
 
     def step(self, world: World) -> None:
-        x = world.obj_pos[:, 0]
-        self.toward += self.sign * (x - self.prev)
+        moved = self.sign * (world.obj_pos[:, 0] - self.prev)
+        self.toward += moved
+        if self.credit:
+            per_lane = moved.reshape(self.lanes, -1).sum(axis=1)
+            np.clip(per_lane / self.stride, 0.0, 1.0, out=world.reward)
         if self.respawn:
             self._deliver(world)
         self.prev[:] = world.obj_pos[:, 0]
@@ -557,7 +589,9 @@ def edges(p: Percepts) -> np.ndarray:
 
 def reward(cfg: Config):
     fitness = cfg.task.fitness
-    _refuse_external(fitness)
+    _refuse_external(cfg.task)
+    if fitness == "local_external":
+        return None  # the Lamps process writes world.reward from the boxes' motion
 
     def local_internal(p: Percepts) -> np.ndarray:
         s = p.ir[:, 2:4].max(axis=1)

@@ -87,11 +87,14 @@ def test_arena_scales_with_robot_count(name):
     assert len(b.objects) == 4 * len(a.objects)  # the object density is kept too
 
 
-def test_box_pushing_refuses_external_fitness():
+def test_box_pushing_refuses_external_fitness_where_no_box_is_one_robots():
     sc = get_scenario("box_pushing")
-    cfg = sc.config({"task.fitness": "global_external"})
-    with pytest.raises(ConfigError, match="cannot sense box positions"):
-        sc.world(cfg)
+    with pytest.raises(ConfigError, match="PGTA has no trials"):
+        sc.world(sc.config({"task.fitness": "global_external"}))
+    for over in ({}, {"task.lamps": "alternate"}, {**LANES, "task.lamps": "one"}):
+        cfg = sc.config({**over, "task.fitness": "local_external"})
+        with pytest.raises(ConfigError, match="no box belongs to one robot"):
+            sc.world(cfg)
 
 
 def test_cleaning_layouts_differ():
@@ -281,6 +284,29 @@ def test_box_pushing_lanes_keep_each_robot_alone_with_its_box_and_lamps():
     _put(w, 1, w.arena.bounds[2] - 0.1, 0.46)  # box 1 at the far end of its lane
     lamps.step(w)
     assert lamps.delivered[1] + lamps.wrong[1] == 1 and lane(w.obj_pos[1:2, 1])[0] == 1
+
+
+def test_box_pushing_external_reward_pays_each_robot_its_own_boxs_travel():
+    """local_external: robot k's reward is how far lane k's box moved toward the lit
+    lamp this step, over the robot's top-speed stride, clipped to [0, 1]; 0 for moving
+    away, and another lane's box pays robot k nothing."""
+    sc = get_scenario("box_pushing")
+    w = sc.world(sc.config({**LANES, "task.fitness": "local_external"}))
+    assert w.reward_fn is None
+    lamps = w.processes[0]
+    stride = w.cfg.robot.max_speed * w.dt
+    assert lamps.sign == 1.0  # the far lamp (x = length) is lit first
+    lamps.prev[:] = w.obj_pos[:, 0]
+    x = w.obj_pos[:, 0].copy()
+    w.obj_pos[:, 0] = x + np.array([0.5, -0.5, 3.0]) * stride
+    lamps.step(w)
+    np.testing.assert_allclose(w.reward, [0.5, 0.0, 1.0], rtol=0, atol=1e-12)
+    w.obj_pos[:, 0] = x
+    lamps.prev[:] = x
+    lamps._light(0)  # the near lamp lit: motion toward x = 0 pays
+    w.obj_pos[0, 0] = x[0] - 0.25 * stride
+    lamps.step(w)
+    np.testing.assert_allclose(w.reward, [0.25, 0.0, 0.0], rtol=0, atol=1e-12)
 
 
 def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
