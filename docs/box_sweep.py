@@ -205,6 +205,10 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
             (0.025, "", {}),
             (0.005, ", 24 lanes", LANES_24),
             (0.025, ", 24 lanes", LANES_24),
+            # added after those five: the papers gave evolution far more robot-time
+            (0.00125, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
+            (0.005, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
+            (0.00125, ", 400,000 steps", {"run.steps": 400_000}),
         )
     },
 }
@@ -604,6 +608,25 @@ that does not find. Five cells on the lanes layout with 30-s lamps: thresholds 0
 table's rule among these five picks the one run on ten seeds in results.md's section
 on the papers' measure, beside no exchange and both vehicles on the same layout, judged
 by the lanes' rule.
+
+The five (same day): none eligible (best robot 0.09 to 0.82). Box travel 0.006 to
+0.011 m per robot-minute, every interval across 0, against 0.104 for the light-only
+vehicle in results.md's lanes section. At threshold 0.0025 the energies live (0.35),
+and robots earn just above the threshold: replaying the three runs, their boxes moved
+0.009 to 0.022 m per robot-minute toward the lit lamp over the last 4,000 steps (one
+run's boxes also 1.2 m the other way, which the clipped reward does not charge: a
+robot that always pushes one way is paid while that lamp is lit). At 0.01 and 0.05
+they die down (0.07 and 0.02; 0.09 and 0.01 with 24 lanes). So paying exactly what the
+papers counted does not make PGTA find pushing in 40,000 steps: the search, not the
+reward, is what fails here. The rule picks six lanes at threshold 0.01 (0.011).
+
+Three more, added after those five: the papers' evolution had far more robot-time
+than 6 robots for 4,000 s (6.7 robot-hours; a generational GA of 100 robots, 50
+generations and trials of half a minute is about 40). 24 lanes for 120,000 steps at
+thresholds 0.0025 and 0.01 (80 robot-hours) and six lanes for 400,000 steps at 0.0025
+(67 robot-hours). Rule, stated before they ran: the table's rule among these three
+picks the second condition run on ten seeds in results.md's section on the papers'
+measure.
 
 ## The light reward without its noise floor
 
