@@ -620,13 +620,20 @@ they die down (0.07 and 0.02; 0.09 and 0.01 with 24 lanes). So paying exactly wh
 papers counted does not make PGTA find pushing in 40,000 steps: the search, not the
 reward, is what fails here. The rule picks six lanes at threshold 0.01 (0.011).
 
-Three more, added after those five: the papers' evolution had far more robot-time
-than 6 robots for 4,000 s (6.7 robot-hours; a generational GA of 100 robots, 50
-generations and trials of half a minute is about 40). 24 lanes for 120,000 steps at
-thresholds 0.0025 and 0.01 (80 robot-hours) and six lanes for 400,000 steps at 0.0025
-(67 robot-hours). Rule, stated before they ran: the table's rule among these three
-picks the second condition run on ten seeds in results.md's section on the papers'
-measure.
+Three more, added after those five: the papers' evolution had far more robot-time than 6
+robots for 4,000 s (6.7 robot-hours; for scale, a generational GA of 100 controllers
+over 50 generations and trials of half a minute would spend about 40). 24 lanes for
+120,000 steps at thresholds 0.0025 and 0.01 (80 robot-hours) and six lanes for 400,000
+steps at 0.0025 (67 robot-hours). Rule, stated before they ran: the table's rule among
+these three picks the second condition run on ten seeds in results.md's section on the
+papers' measure.
+
+The three (same day): more time does not find pushing either. With 24 lanes for
+120,000 steps the energies live at threshold 0.0025 (0.22, best robot 0.93: eligible)
+and not at 0.01 (0.05); six lanes for 400,000 steps reach 0.14 (best 0.43). Box travel
+0.003 [-0.014, 0.019], -0.001 [-0.003, 0.000] and -0.005 [-0.018, 0.008] m per
+robot-minute. The rule picks the only eligible cell, 24 lanes for 120,000 steps at
+0.0025.
 
 ## The light reward without its noise floor
 

@@ -328,6 +328,16 @@ BOX_LANES_LONG = dict(
 BOX_LANES_60 = dict(
     LAMP_CELLS["lanes, push-ahead reward, energy 0.0025, k 4, 60-s lamps, 24 lanes"]
 )
+# the papers' own measure, read by the arena (local_external): the pick of the five
+# external-reward lane cells (none eligible, so the highest box travel) and the pick of
+# the three longer ones (the only eligible), each stated before these runs
+BOX_EXTERNAL = dict(LAMP_CELLS["lanes, external reward, energy 0.01, k 4, 30-s lamps"])
+BOX_EXTERNAL_24 = dict(
+    LAMP_CELLS["lanes, external reward, energy 0.0025, k 4, 30-s lamps, 24 lanes, 120,000 steps"]
+)
+BOX_EXTERNAL_COMMENT = """
+TO BE WRITTEN FROM THE RUNS
+"""
 BOX_LANES_COMMENT = """
 In one shared corridor, the rewards that pay nothing for driving were earned by trailing
 or pushing the robot ahead (section above). Lee et al. and Sprinkhuizen-Kuyper et al.
@@ -873,6 +883,22 @@ robot-sensible rewards drives it.
         },
         plots=("external_pushed_per_robot_min", "mean_performance"),
         comment=BOX_LANES_COMMENT,
+    ),
+    Experiment(
+        name="box_external",
+        scenario="box_pushing",
+        title="Box pushing toward the light, each robot paid the papers' own measure",
+        conditions={
+            **_box_conditions("papers' measure", BOX_EXTERNAL, vehicles=True),
+            **_box_conditions("papers' measure, 24 lanes, 120,000 steps", BOX_EXTERNAL_24),
+        },
+        metrics={
+            **LAMP_RESULT_METRICS,
+            "mean_performance": "internal: PGTA energy (the box's travel toward the lit "
+            "lamp, integrated)",
+        },
+        plots=("external_pushed_per_robot_min", "mean_performance"),
+        comment=BOX_EXTERNAL_COMMENT,
     ),
     Experiment(
         name="straight_line",
@@ -1744,6 +1770,15 @@ CLAIMS = [
                 "push-ahead reward, 24 lanes, 60-s lamps",
             ),
         ),
+    ),
+    Claim(
+        "the same, each robot paid the papers' own measure of success",
+        "box_external",
+        "the six lanes with 30-s lamps; task.fitness = local_external: the distance the "
+        "robot's own box moved toward the lit lamp, over its top-speed stride, read by the "
+        "arena as the papers' did (not a reward a robot senses), threshold 0.01; and 24 "
+        "lanes for 120,000 steps at threshold 0.0025",
+        _judge_lamps("papers' measure", ("24 lanes, 120,000 steps",)),
     ),
 ]
 
