@@ -192,23 +192,19 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
             (0.00125, 30.0, "48 lanes", {"task.lanes": 48, "robots.count": 48}),
         )
     },
-    # added after those (2026-12-24, later): the papers' own measure, the motion of the
-    # robot's box toward the lit lamp read by the arena (local_external, lanes only), to
-    # tell whether PGTA selects pushing when it is paid exactly for it
+    # added after those (2026-12-24, later): the papers' own measure, the net motion of
+    # the robot's box toward the lit lamp read by the arena (local_external, lanes only),
+    # to tell whether PGTA selects pushing when it is paid exactly for it; an energy
+    # threshold of 0.5 + x / 2 asks for a net box travel of x of the top speed
     **{
-        f"lanes, external reward, energy {d / 0.5:g}, k 4, 30-s lamps{tag}": _lamp_cell(
-            "local_external", 0.5, d, 4.0, switch=30.0, extra={**LANES_6, **more}
+        f"lanes, signed external reward, net {x:g}, k 4, 30-s lamps{tag}": _lamp_cell(
+            "local_external", 0.5, 0.5 * (0.5 + x / 2), 4.0, switch=30.0, extra={**LANES_6, **more}
         )
-        for d, tag, more in (
-            (0.00125, "", {}),
-            (0.005, "", {}),
-            (0.025, "", {}),
-            (0.005, ", 24 lanes", LANES_24),
-            (0.025, ", 24 lanes", LANES_24),
-            # added after those five: the papers gave evolution far more robot-time
-            (0.00125, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
-            (0.005, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
-            (0.00125, ", 400,000 steps", {"run.steps": 400_000}),
+        for x, tag, more in (
+            (0.0025, "", {}),
+            (0.01, "", {}),
+            (0.0025, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
+            (0.01, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
         )
     },
 }
@@ -598,42 +594,37 @@ eligible cell; box travel 0.019 [-0.039, 0.077]); sigma 0.05 gives 0.64 (0.027
 
 Every reward above is what a robot can sense, and none made the box go toward the lit
 lamp. Lee et al. and Sprinkhuizen-Kuyper et al. scored a robot by the box's motion,
-measured from outside. `task.fitness = local_external` pays each robot that measure:
-the distance its lane's box moved toward the lit lamp in a step, over the distance the
-robot drives in a step at top speed, clipped to [0, 1]. The arena reads it, not the
-robot, so this is not embodied evolution's own reward; it asks whether PGTA selects
-box pushing when paid exactly for it, which tells a reward that misleads from a search
-that does not find. Five cells on the lanes layout with 30-s lamps: thresholds 0.0025,
-0.01 and 0.05 with six lanes, 0.01 and 0.05 with 24. Rule, stated before they ran: the
-table's rule among these five picks the one run on ten seeds in results.md's section
-on the papers' measure, beside no exchange and both vehicles on the same layout, judged
-by the lanes' rule.
+measured from outside. `task.fitness = local_external` pays each robot that measure,
+read by the arena, not by the robot, so it is not embodied evolution's own reward; it
+asks whether PGTA selects box pushing when paid exactly for it, which tells a reward
+that misleads from a search that does not find.
 
-The five (same day): none eligible (best robot 0.09 to 0.82). Box travel 0.006 to
-0.011 m per robot-minute, every interval across 0, against 0.104 for the light-only
-vehicle in results.md's lanes section. At threshold 0.0025 the energies live (0.35),
-and robots earn just above the threshold: replaying the three runs, their boxes moved
-0.009 to 0.022 m per robot-minute toward the lit lamp over the last 4,000 steps (one
-run's boxes also 1.2 m the other way, which the clipped reward does not charge: a
-robot that always pushes one way is paid while that lamp is lit). At 0.01 and 0.05
-they die down (0.07 and 0.02; 0.09 and 0.01 with 24 lanes). So paying exactly what the
-papers counted does not make PGTA find pushing in 40,000 steps: the search, not the
-reward, is what fails here. The rule picks six lanes at threshold 0.01 (0.011).
+**A first version, since replaced**, paid `max(v, 0)`, v the distance the robot's box
+moved toward the lit lamp in a step over the distance the robot drives in a step at
+top speed. Eight cells ran on it (3 seeds each, commit 3796709 has them): five on the
+lanes layout with 30-s lamps (thresholds 0.0025, 0.01 and 0.05 with six lanes, 0.01
+and 0.05 with 24), then, since the papers' evolution had far more robot-time than 6
+robots for 4,000 s (6.7 robot-hours), 24 lanes for 120,000 steps at 0.0025 and 0.01
+(80 robot-hours) and six lanes for 400,000 steps at 0.0025 (67). None moved the boxes:
+box travel -0.005 to 0.011 m per robot-minute, every interval across 0, against 0.047
+to 0.104 for the light-only vehicle. The energies lived at threshold 0.0025 (0.14 to
+0.35) and died down above it. The rule's two picks ran on ten seeds: six lanes at
+0.01, box travel 0.006 [-0.010, 0.021] (no exchange 0.002); 24 lanes for 120,000 steps
+at 0.0025, 0.003 [-0.003, 0.010] (no exchange 0.000), with energies 0.202 [0.156,
+0.249] against 0.010 without exchange: pushing was selected, its direction was not.
+Replayed, three of those 24-lane runs moved their boxes 3.1 to 15.5 m toward the lit
+lamp over the last 12,000 steps and 5.1 to 10.7 m away from it, net -2.0 to 6.2 m. The
+reward charged nothing for pushing away, so a robot that pushes its box one way,
+whatever lamp is lit, was paid half the time.
 
-Three more, added after those five: the papers' evolution had far more robot-time than 6
-robots for 4,000 s (6.7 robot-hours; for scale, a generational GA of 100 controllers
-over 50 generations and trials of half a minute would spend about 40). 24 lanes for
-120,000 steps at thresholds 0.0025 and 0.01 (80 robot-hours) and six lanes for 400,000
-steps at 0.0025 (67 robot-hours). Rule, stated before they ran: the table's rule among
-these three picks the second condition run on ten seeds in results.md's section on the
-papers' measure.
-
-The three (same day): more time does not find pushing either. With 24 lanes for
-120,000 steps the energies live at threshold 0.0025 (0.22, best robot 0.93: eligible)
-and not at 0.01 (0.05); six lanes for 400,000 steps reach 0.14 (best 0.43). Box travel
-0.003 [-0.014, 0.019], -0.001 [-0.003, 0.000] and -0.005 [-0.018, 0.008] m per
-robot-minute. The rule picks the only eligible cell, 24 lanes for 120,000 steps at
-0.0025.
+**The reward now** is `(1 + v) / 2` with v signed (clipped to [-1, 1]): 0.5 for a box at
+rest, 1 pushed toward the lit lamp at top speed, 0 away. With the energy threshold
+`0.5 + x / 2` a robot's energy integrates its box's net travel toward the lit lamp
+beyond x of the top speed. Four cells, 30-s lamps: x = 0.0025 and 0.01 with six lanes
+(40,000 steps), and with 24 lanes for 120,000 steps. Rule, stated before they ran: the
+table's rule between the two six-lane cells and, apart, between the two 24-lane cells,
+picks two conditions run on ten seeds in results.md's section on the papers' measure,
+beside no exchange and both vehicles on the six-lane layout, judged by the lanes' rule.
 
 ## The light reward without its noise floor
 

@@ -44,14 +44,19 @@ local, internal or external, and four of ours:
     (``task.lanes``) the robots earned ``local_push`` by driving along a lane wall,
     touching it, which one front sensor sees and the other does not.
 ``local_external``
-    the true velocity of the robot's own box toward the lit lamp, per step, as a
-    fraction of the robot's top speed (clipped to [0, 1]): Sprinkhuizen-Kuyper et al.'s
-    local external fitness, the papers' measure of success, read by the arena (an
-    overhead camera) and not by the robot. So it is not embodied evolution's own
-    reward: it asks whether PGTA selects box pushing when told exactly what the papers
-    counted. It needs ``task.lanes`` (at least two) and ``task.lamps = alternate``, where
-    each box has one robot to credit (lane k's robot and its boxes); in a shared corridor
-    no box belongs to one robot, and choosing it there is refused with that explanation.
+    the true velocity of the robot's own box toward the lit lamp, per step:
+    Sprinkhuizen-Kuyper et al.'s local external fitness, the papers' measure of
+    success, read by the arena (an overhead camera) and not by the robot. So it is not
+    embodied evolution's own reward: it asks whether PGTA selects box pushing when told
+    exactly what the papers counted. The velocity v, as a fraction of the robot's top
+    speed, is signed: the reward is ``(1 + v) / 2`` (0.5 for a box at rest, 1 pushed
+    toward the lit lamp at top speed, 0 away from it), so that with an energy threshold
+    ``0.5 + x / 2`` the energy integrates the box's net travel beyond x. A first
+    version paid ``max(v, 0)`` and so paid a robot that pushes its box one way whatever
+    lamp is lit, while that lamp is lit (docs/box-sweep.md). It needs ``task.lanes``
+    (at least two) and ``task.lamps = alternate``, where each box has one robot to
+    credit (lane k's robot and its boxes); in a shared corridor no box belongs to one
+    robot, and choosing it there is refused with that explanation.
 ``global_external``
     Sprinkhuizen-Kuyper's ``f = d(B_T, B_0) - d(B_T, R_T) / 2`` (box displacement minus
     half the distance from box to nearest robot), a measure at the end of a trial; PGTA
@@ -455,9 +460,10 @@ class Lamps:
     for free when its lamp lights.
 
     With ``task.fitness = local_external`` the process also writes each robot's reward
-    (``world.reward``): the distance its lane's boxes moved toward the lit lamp this
-    step, over the distance the robot covers in a step at top speed, clipped to [0, 1]
-    (robot k is alone in lane k, whose boxes are the k-th block of the objects).
+    (``world.reward``): ``(1 + v) / 2`` with v the distance its lane's boxes moved
+    toward the lit lamp this step over the distance the robot covers in a step at top
+    speed, clipped to [-1, 1] (robot k is alone in lane k, whose boxes are the k-th
+    block of the objects).
     """
 
     def __init__(self, cfg: Config) -> None:
@@ -515,7 +521,8 @@ class Lamps:
         self.toward += moved
         if self.credit:
             per_lane = moved.reshape(self.lanes, -1).sum(axis=1)
-            np.clip(per_lane / self.stride, 0.0, 1.0, out=world.reward)
+            np.clip(per_lane / self.stride, -1.0, 1.0, out=world.reward)
+            world.reward[:] = 0.5 * (1.0 + world.reward)
         if self.respawn:
             self._deliver(world)
         self.prev[:] = world.obj_pos[:, 0]

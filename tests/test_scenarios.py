@@ -287,9 +287,9 @@ def test_box_pushing_lanes_keep_each_robot_alone_with_its_box_and_lamps():
 
 
 def test_box_pushing_external_reward_pays_each_robot_its_own_boxs_travel():
-    """local_external: robot k's reward is how far lane k's box moved toward the lit
-    lamp this step, over the robot's top-speed stride, clipped to [0, 1]; 0 for moving
-    away, and another lane's box pays robot k nothing."""
+    """local_external: robot k's reward is (1 + v) / 2, v how far lane k's box moved
+    toward the lit lamp this step over the robot's top-speed stride, clipped to [-1, 1]
+    (0.5 at rest, below it moving away); another lane's box pays robot k nothing."""
     sc = get_scenario("box_pushing")
     w = sc.world(sc.config({**LANES, "task.fitness": "local_external"}))
     assert w.reward_fn is None
@@ -300,13 +300,13 @@ def test_box_pushing_external_reward_pays_each_robot_its_own_boxs_travel():
     x = w.obj_pos[:, 0].copy()
     w.obj_pos[:, 0] = x + np.array([0.5, -0.5, 3.0]) * stride
     lamps.step(w)
-    np.testing.assert_allclose(w.reward, [0.5, 0.0, 1.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(w.reward, [0.75, 0.25, 1.0], rtol=0, atol=1e-12)
     w.obj_pos[:, 0] = x
     lamps.prev[:] = x
     lamps._light(0)  # the near lamp lit: motion toward x = 0 pays
     w.obj_pos[0, 0] = x[0] - 0.25 * stride
     lamps.step(w)
-    np.testing.assert_allclose(w.reward, [0.25, 0.0, 0.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(w.reward, [0.625, 0.5, 0.5], rtol=0, atol=1e-12)
 
 
 def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
