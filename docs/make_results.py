@@ -328,12 +328,14 @@ BOX_LANES_LONG = dict(
 BOX_LANES_60 = dict(
     LAMP_CELLS["lanes, push-ahead reward, energy 0.0025, k 4, 60-s lamps, 24 lanes"]
 )
-# the papers' own measure, read by the arena (local_external): the pick of the five
-# external-reward lane cells (none eligible, so the highest box travel) and the pick of
-# the three longer ones (the only eligible), each stated before these runs
-BOX_EXTERNAL = dict(LAMP_CELLS["lanes, external reward, energy 0.01, k 4, 30-s lamps"])
+# the papers' own measure, read by the arena (local_external, signed): the picks of the
+# two six-lane cells and of the two 24-lane cells (none eligible, so the highest box
+# travel in each), stated before these runs
+BOX_EXTERNAL = dict(LAMP_CELLS["lanes, signed external reward, net 0.01, k 4, 30-s lamps"])
 BOX_EXTERNAL_24 = dict(
-    LAMP_CELLS["lanes, external reward, energy 0.0025, k 4, 30-s lamps, 24 lanes, 120,000 steps"]
+    LAMP_CELLS[
+        "lanes, signed external reward, net 0.0025, k 4, 30-s lamps, 24 lanes, 120,000 steps"
+    ]
 )
 BOX_EXTERNAL_COMMENT = """
 TO BE WRITTEN FROM THE RUNS
@@ -1775,9 +1777,9 @@ CLAIMS = [
         "the same, each robot paid the papers' own measure of success",
         "box_external",
         "the six lanes with 30-s lamps; task.fitness = local_external: the distance the "
-        "robot's own box moved toward the lit lamp, over its top-speed stride, read by the "
-        "arena as the papers' did (not a reward a robot senses), threshold 0.01; and 24 "
-        "lanes for 120,000 steps at threshold 0.0025",
+        "robot's own box moved toward the lit lamp (signed), over its top-speed stride, read "
+        "by the arena as the papers' did (not a reward a robot senses), a net 0.01 of top "
+        "speed asked; and 24 lanes for 120,000 steps, a net 0.0025 asked",
         _judge_lamps("papers' measure", ("24 lanes, 120,000 steps",)),
     ),
 ]
