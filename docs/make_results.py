@@ -1576,8 +1576,13 @@ def _judge_box_respawn(st, dv, ex):
 def _judge_lamps(tag: str, others: tuple[str, ...] = ()):
     """Two lamps lit in turn (conditions "<label>, <tag>"): box travel toward the lit
     lamp per robot-minute (end of run) above 0 and above no exchange, intervals apart;
-    placed against the vehicle. ``others``: further rewards (conditions "PGTA, <tag>,
-    <other>"), whose box travel the number shows beside their no exchange."""
+    placed against the vehicle. ``others``: further rewards or layouts (conditions
+    "PGTA, <tag>, <other>", each beside its own no exchange), whose box travel the
+    number shows. The row's verdict is the best of all its PGTA conditions, and names
+    the condition and how many were tried when that is not the first."""
+
+    def grade(p: tuple, q: tuple) -> int:
+        return 2 if p[1] > 0 and p[1] > q[2] else 1 if p[1] > 0 else 0
 
     def judge(st, dv, ex):
         key = "external_pushed_per_robot_min"
@@ -1593,16 +1598,22 @@ def _judge_lamps(tag: str, others: tuple[str, ...] = ()):
             v = st[f"light-only vehicle, {tag}"][key][1]
             num = num[:-1] + f", light-only vehicle {_fmt(*v)})"
             vs += "; " + _versus(p, v, "the light-only vehicle")
+        best, where, tried = grade(p, q), "", 1
         for o in others:
             if f"PGTA, {tag}, {o}" in st:
                 po = st[f"PGTA, {tag}, {o}"][key][1]
                 qo = st[f"no exchange, {tag}, {o}"][key][1]
                 num += f"; {o} {_fmt(*po)} (no exchange {_fmt(*qo)})"
-        if p[1] > 0 and p[1] > q[2]:
+                tried += 1
+                if grade(po, qo) > best:
+                    best, where = grade(po, qo), o
+        if where:
+            vs = f"{vs}; only with {where}, one of {tried} PGTA conditions"
+        if best == 2:
             return num, (
                 f"reproduced: boxes go toward the lit lamp, more than without exchange; {vs}"
             )
-        if p[1] > 0:
+        if best == 1:
             return num, f"partly: boxes go toward the lit lamp, as much without exchange; {vs}"
         return num, (
             "not reproduced: boxes do not go toward the lit lamp more than without exchange "

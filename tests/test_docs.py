@@ -197,7 +197,8 @@ def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehic
     """The two-lamp rows (12 boxes, and the narrow corridor): "reproduced" when the box
     travel toward the lit lamp per robot-minute is above 0 and above no exchange
     (intervals apart), "partly" when only above 0, "not reproduced" otherwise; each says
-    where it stands against the vehicle."""
+    where it stands against the vehicle, and a row of several PGTA conditions takes its
+    best one's verdict and says which."""
     mr = _make_results()
     key = "external_pushed_per_robot_min"
     name = {"two lamps": "box_lamps", "narrow corridor": "box_narrow"}[tag]
@@ -223,7 +224,13 @@ def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehic
         st["no exchange, narrow corridor, push reward"] = {key: ((0.0,) * 3, none)}
         num, verdict = judge(st, {}, {})
         assert "push reward 0.700 [0.600, 0.800] (no exchange 0.010" in num
-        assert "light reward" not in num and verdict.startswith("not reproduced")
+        assert "light reward" not in num  # not run: not shown
+        # the row's verdict is its best condition's, which it names with the count tried
+        assert verdict.startswith("reproduced")
+        assert "only with push reward, one of 2 PGTA conditions" in verdict
+        st["PGTA, narrow corridor, push reward"][key] = ((0.0,) * 3, (0.05, 0.01, 0.09))
+        _, verdict = judge(st, {}, {})
+        assert verdict.startswith("partly") and "only with push reward" in verdict
 
 
 def test_held_out_line_reads_only_the_replicates_the_sweep_did_not_use(tmp_path):
