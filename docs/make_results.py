@@ -338,7 +338,44 @@ BOX_EXTERNAL_24 = dict(
     ]
 )
 BOX_EXTERNAL_COMMENT = """
-TO BE WRITTEN FROM THE RUNS
+Every reward above is one a robot can sense. Lee et al. and Sprinkhuizen-Kuyper et al.
+scored a robot by what its box did, measured from outside. Here each robot is paid that
+measure: `task.fitness = local_external`, read by the arena, not by the robot, so this
+is not embodied evolution's own reward. It separates the two reasons box pushing might
+not evolve: a reward that pays the wrong thing, or a search that does not find the
+right thing. The reward is `(1 + v) / 2`, with v the distance the robot's own box moved
+toward the lit lamp in a step, over the distance the robot drives in a step at top
+speed (signed, clipped to [-1, 1]): 0.5 for a box at rest. With an energy threshold of
+`0.5 + x / 2`, a robot's energy integrates its box's net travel beyond x of top speed.
+The layout is the six lanes with 30-s lamps, and 24 lanes for 120,000 steps (80
+robot-hours of evolution). The two conditions are the picks of box-sweep.md's four
+signed cells (none eligible, so in each layout the highest box travel), stated before
+these runs. The rule is the lanes' rule; the row takes the better of the two.
+
+A first version paid `max(v, 0)`, which paid a robot that pushes its box one way,
+whatever lamp is lit, while that lamp is lit. Its ten-seed runs: box travel 0.006 and
+0.003 m per robot-minute, intervals across 0. Replayed, its 24-lane robots pushed their
+boxes nearly as far away from the lit lamp as toward it. box-sweep.md has the details.
+
+With six lanes, asking a net 0.01 of top speed, nothing is selected. The energies stay
+near 0: 0.017 [-0.005, 0.038], against 0.013 without exchange. The box travel is -0.013
+[-0.053, 0.027] m per robot-minute. The light-only vehicle, under the same measure,
+pushes 0.047 [0.024, 0.070] and would hold an energy of 0.168 [0.088, 0.249]: the
+measure ranks a pusher first, and six robots do not find one.
+
+With 24 lanes for 120,000 steps, asking a net 0.0025, the measure is selected. The
+energy rises from 0.012 to 0.173 [0.111, 0.234], against 0.013 [-0.001, 0.026] without
+exchange, intervals apart. The boxes do not follow: 0.006 [-0.003, 0.014] m per
+robot-minute, against 0.000 [-0.001, 0.001] without exchange. Its three sweep seeds had
+given 0.015 [0.003, 0.026], the only box interval above 0 so far; over ten seeds it
+falls back across 0. A few robots push their box a little, which is what the threshold
+asks; the rest do not push.
+
+Not reproduced. Even when paid exactly what the papers counted, for as much robot-time
+as a small generational GA would spend, PGTA on these robots does not evolve pushing
+toward the lit lamp. So what fails in the box rows is the search, not only the rewards:
+pushing has to be found from random genomes, through selection that is local, noisy and
+asynchronous, by six or 24 robots.
 """
 BOX_LANES_COMMENT = """
 In one shared corridor, the rewards that pay nothing for driving were earned by trailing

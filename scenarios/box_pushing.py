@@ -56,7 +56,9 @@ local, internal or external, and four of ours:
     lamp is lit, while that lamp is lit (docs/box-sweep.md). It needs ``task.lanes``
     (at least two) and ``task.lamps = alternate``, where each box has one robot to
     credit (lane k's robot and its boxes); in a shared corridor no box belongs to one
-    robot, and choosing it there is refused with that explanation.
+    robot, and choosing it there is refused with that explanation. With 24 lanes PGTA
+    selects it (energy 0.17 against 0.01 without exchange) and the boxes still do not
+    go toward the lit lamp measurably (docs/results.md).
 ``global_external``
     Sprinkhuizen-Kuyper's ``f = d(B_T, B_0) - d(B_T, R_T) / 2`` (box displacement minus
     half the distance from box to nearest robot), a measure at the end of a trial; PGTA
