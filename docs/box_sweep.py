@@ -633,6 +633,13 @@ With 24 lanes for 120,000 steps, at 0.0025 the box travel was 0.015 [0.003, 0.02
 the first interval of any box cell above 0 (three seeds), and at 0.01 -0.012 [-0.027,
 0.003]. The rule picks x = 0.01 with six lanes (0.001) and x = 0.0025 with 24 lanes.
 
+A probe, not a cell (one seed, 12,000 steps, six lanes): in lanes 0.2 m wide, the
+narrowest `task.width` allows, a robot can rarely pass the box, and the light-only
+vehicle pushes it toward the lit lamp at 0.27 m per robot-minute (0.25 boxes delivered
+per robot-minute). The light-drive reward still ranks the Braitenberg vehicle that
+reads its IR sensors too, and pushes nothing, above it: energy 0.71 against 0.23 at
+threshold 0.1. So a narrower lane would not make the light-drive reward select pushing.
+
 ## The light reward without its noise floor
 
 The first version of `local_light` took a = min / max of the two readings whatever their

@@ -472,9 +472,9 @@ def _box_conditions(tag: str, cell: dict[str, Any], vehicles: bool = False) -> d
 
 BOX_NARROW_COMMENT = """
 The same two lamps, reward and energy as the section above, in a corridor half as wide
-(0.3 m) with one box, which starts and reappears on the centre line: there is no second
-box to stall behind, and little room beside the box for a robot driving along the
-corridor. A probe (3 seeds of our own, not these) found a Braitenberg vehicle that reads
+(0.3 m) with one box, which starts on the centre line and reappears anywhere across
+the corridor (its centre 0.06 to 0.24 m from a wall): there is no second box to stall
+behind, and little room beside the box for a robot driving along the corridor. A probe (3 seeds of our own, not these) found a Braitenberg vehicle that reads
 only its light sensors pushing boxes toward the lamp in this corridor, where in the wide
 one robots drive past them; the light-only vehicle is the fourth condition here. The
 cell is the narrow one of [box-sweep.md](box-sweep.md) that its rule picked among the
@@ -1799,8 +1799,9 @@ CLAIMS = [
     Claim(
         "the same, in a corridor half as wide with one box",
         "box_narrow",
-        "as above, in a corridor 0.3 m wide with 1 box that starts and reappears on its "
-        "centre line (box 0.1 m, robots 0.055 m across); light-drive reward, and the light "
+        "as above, in a corridor 0.3 m wide with 1 box that starts on its centre line and "
+        "reappears anywhere across it (box 0.1 m, robots 0.055 m across); light-drive "
+        "reward, and the light "
         "and push rewards (nothing for driving; the push reward needs the bumper's contact)",
         _judge_lamps("narrow corridor", ("light reward", "push reward")),
     ),
