@@ -8,6 +8,8 @@ what is nearest in front of the earning robot when it earns it (true positions, 
 the robots do not see): a box, another robot, or neither (a wall, or nothing: the
 light-drive reward pays driving in free space). Something is "in front" when its
 surface is within ``REACH`` of the robot's front, within 45 degrees of its heading.
+With ``task.fitness = local_external`` (the arena's measure, 0.5 for a box at rest) the
+split counts the reward above 0.5, what the box's travel toward the lit lamp pays.
 
     python docs/box_reward_sources.py sweeps/box-env/<cell>/runs/*     # one row a run
 """
@@ -55,6 +57,7 @@ def sources(folder: Path, steps: int) -> dict[str, float]:
     w = run.scenario.world(cfg)
     w.set_genomes(run.genomes[np.arange(w.n) % len(run.genomes)])
     r, half = cfg.robot.radius, cfg.task.box_size / 2
+    rest = 0.5 if cfg.task.fitness == "local_external" else 0.0
     earned = {"box": 0.0, "robot": 0.0, "neither": 0.0}
     for _ in range(steps):
         w.step()
@@ -63,7 +66,7 @@ def sources(folder: Path, steps: int) -> dict[str, float]:
         rob = _ahead(w.pos, head, w.pos, r, r)
         which = np.where((box <= REACH) & (box <= rob), 0, np.where(rob <= REACH, 1, 2))
         for k, name in enumerate(earned):
-            earned[name] += float(w.reward[which == k].sum())
+            earned[name] += float(np.maximum(w.reward[which == k] - rest, 0.0).sum())
     total = sum(earned.values())
     out = {k: v / total if total > 0 else float("nan") for k, v in earned.items()}
     out["reward"] = total / steps / w.n

@@ -472,14 +472,15 @@ def _box_conditions(tag: str, cell: dict[str, Any], vehicles: bool = False) -> d
 
 BOX_NARROW_COMMENT = """
 The same two lamps, reward and energy as the section above, in a corridor half as wide
-(0.3 m) with one box, which starts on the centre line and reappears anywhere across
-the corridor (its centre 0.06 to 0.24 m from a wall): there is no second box to stall
-behind, and little room beside the box for a robot driving along the corridor. A probe (3 seeds of our own, not these) found a Braitenberg vehicle that reads
-only its light sensors pushing boxes toward the lamp in this corridor, where in the wide
-one robots drive past them; the light-only vehicle is the fourth condition here. The
-cell is the narrow one of [box-sweep.md](box-sweep.md) that its rule picked among the
-two narrow cells the sweep had then (neither eligible, no best robot's energy reaching
-0.9, so the one with the higher box travel, 1 box against 2: 0.013 against 0.012 m per
+(0.3 m) with one box, which starts on the centre line and reappears anywhere across the
+corridor (its centre 0.06 to 0.24 m from a wall): there is no second box to stall
+behind, and little room beside the box for a robot driving along the corridor. A probe
+(3 seeds of our own, not these) found a Braitenberg vehicle that reads only its light
+sensors pushing boxes toward the lamp in this corridor, where in the wide one robots
+drive past them; the light-only vehicle is the fourth condition here. The cell is the
+narrow one of [box-sweep.md](box-sweep.md) that its rule picked among the two narrow
+cells the sweep had then (neither eligible, no best robot's energy reaching 0.9, so the
+one with the higher box travel, 1 box against 2: 0.013 against 0.012 m per
 robot-minute), chosen and committed before these runs, with the verdict rule of the
 section above.
 
