@@ -789,13 +789,23 @@ class BoxMeasures(Evaluator):
 
 
 def ignored(cfg: Config, keys: list[str]) -> list[str]:
-    """A warning when lanes are set but genes cannot cross their walls."""
-    e = cfg.exchange
-    if "task.lanes" in keys and cfg.task.lanes > 1 and e.line_of_sight and e.protocol != "none":
+    """A warning when lanes are set but genes cannot cross their walls, or seldom can
+    because the exchange range is shorter than one lane pitch."""
+    e, t = cfg.exchange, cfg.task
+    if "task.lanes" not in keys or t.lanes < 2 or e.protocol == "none":
+        return []
+    if e.line_of_sight:
         return [
-            f"task.lanes = {cfg.task.lanes} with exchange.line_of_sight = true: no genes "
+            f"task.lanes = {t.lanes} with exchange.line_of_sight = true: no genes "
             "cross the lane walls, so each robot evolves alone (set "
             "exchange.line_of_sight = false and an exchange.range that spans the lanes)"
+        ]
+    pitch = t.width + LANE_WALL
+    if e.range < pitch:
+        return [
+            f"task.lanes = {t.lanes} with exchange.range = {e.range:g} m: the lanes are "
+            f"{pitch:g} m apart, so a robot hears the next lane only when both drive near "
+            "their shared wall (docs/results.md's lane runs use 2 m)"
         ]
     return []
 

@@ -334,6 +334,11 @@ def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
     sight = sc.config({**LANES, "exchange.line_of_sight": True})
     (line,) = sc.warnings(sight, ["task.lanes"])
     assert "no genes cross the lane walls" in line
+    short = sc.config({**LANES, "exchange.range": 0.3})
+    (line,) = sc.warnings(short, ["task.lanes"])
+    assert "exchange.range = 0.3 m: the lanes are 0.31 m apart" in line
+    assert sc.warnings(sc.config(LANES), ["task.lanes"]) == []
+    assert sc.warnings(sc.config({**LANES, "exchange.protocol": "none"}), ["task.lanes"]) == []
     assert sc.warnings(sc.config(LANES), ["task.lanes"]) == []
 
 
