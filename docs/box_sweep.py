@@ -207,6 +207,19 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
             (0.01, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
         )
     },
+    # added after those: Sprinkhuizen-Kuyper's global external f paid as it accrues
+    # (global_external), which also pays closing in on the box
+    **{
+        f"lanes, SK f reward, net {x:g}, k 4, 30-s lamps{tag}": _lamp_cell(
+            "global_external", 0.5, 0.5 * (0.5 + x / 2), 4.0, switch=30.0, extra={**LANES_6, **more}
+        )
+        for x, tag, more in (
+            (0.0025, "", {}),
+            (0.01, "", {}),
+            (0.0025, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
+            (0.01, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
+        )
+    },
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
@@ -632,6 +645,17 @@ The four (same day): none eligible (best robot 0.02 to 0.84). With six lanes, at
 With 24 lanes for 120,000 steps, at 0.0025 the box travel was 0.015 [0.003, 0.026],
 the first interval of any box cell above 0 (three seeds), and at 0.01 -0.012 [-0.027,
 0.003]. The rule picks x = 0.01 with six lanes (0.001) and x = 0.0025 with 24 lanes.
+
+Four more, added after those four and their ten seeds: Sprinkhuizen-Kuyper et al.'s
+global external fitness, `f = d(B_T, B_0) - d(B_T, R_T) / 2`, paid as it accrues
+(`task.fitness = global_external`): each step pays `(1 + v) / 2` with v the box's
+travel toward the lit lamp minus half the change of the robot's distance to its box,
+over the top-speed stride. Summed, that is f toward the lit lamp. Unlike the signed
+measure it also pays closing in on the box, the step before any push, which random
+genomes must otherwise find unpaid. The same four cells (x = 0.0025 and 0.01, six
+lanes for 40,000 steps and 24 lanes for 120,000). Rule, stated before they ran: as for
+the signed cells, one pick per layout, both run on ten seeds in results.md's section
+on the papers' measure, and the row takes the best of its PGTA conditions.
 
 A probe, not a cell (one seed, 12,000 steps, six lanes): in lanes 0.2 m wide, the
 narrowest `task.width` allows, a robot can rarely pass the box, and the light-only

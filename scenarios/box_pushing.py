@@ -60,11 +60,17 @@ local, internal or external, and four of ours:
     selects it (energy 0.17 against 0.01 without exchange) and the boxes still do not
     go toward the lit lamp measurably (docs/results.md).
 ``global_external``
-    Sprinkhuizen-Kuyper's ``f = d(B_T, B_0) - d(B_T, R_T) / 2`` (box displacement minus
-    half the distance from box to nearest robot), a measure at the end of a trial; PGTA
-    has no trials, so it cannot drive evolution here and choosing it is refused. It is
-    recorded every interval as ``external_sk_fitness``, with ``external_box_speed`` and
-    ``external_box_progress`` (mean box displacement toward the light, m).
+    Sprinkhuizen-Kuyper's global external fitness ``f = d(B_T, B_0) - d(B_T, R_T) / 2``
+    (box displacement minus half the distance from box to robot at the end of a trial),
+    paid as it accrues: PGTA has no trials, so each step pays its increment, the box's
+    travel toward the lit lamp minus half the change of the robot's distance to its
+    box, as ``(1 + v) / 2`` with v that increment over the robot's top-speed stride
+    (clipped to [-1, 1]). Summed over the steps it is f toward the lit lamp; unlike
+    ``local_external`` it also pays closing in on the box (0.75 at top speed), which
+    a robot must do before it can push. The same layouts as ``local_external`` only.
+    Its end-of-trial form is recorded every interval as ``external_sk_fitness``, with
+    ``external_box_speed`` and ``external_box_progress`` (mean box displacement
+    toward the light, m).
 
 The reward feeds PGTA's virtual energy (``performance.route = energy``, ``e += (0.1 r -
 0.04) dt``): a robot whose reward stays above 0.4 climbs to energy 1 and stops accepting
@@ -139,8 +145,8 @@ class Task:
             "local_external",
             "global_external",
         ),
-        doc="which fitness variant drives evolution (global_external is recorded only; "
-        "local_external, the arena's measure, only with task.lanes and two lamps)",
+        doc="which fitness variant drives evolution (the external ones, the arena's "
+        "measures, only with task.lanes and two lamps)",
     )
     length: float = param(3.0, unit="m", lo=0.5, doc="corridor length for 6 robots")
     width: float = param(0.6, unit="m", lo=0.2, doc="corridor width")
@@ -186,19 +192,11 @@ INTERNAL += "local_push_ahead"
 
 def _refuse_external(t: Task) -> None:
     """Refuse an external fitness where it cannot be one robot's reward."""
-    if t.fitness == "global_external":
+    if t.fitness.endswith("_external") and (t.lanes < 2 or t.lamps != "alternate"):
         raise ConfigError(
             "task.fitness",
             t.fitness,
-            f"{INTERNAL}, or local_external with task.lanes: Sprinkhuizen-Kuyper's f is "
-            "measured at the end of a trial and PGTA has no trials (it is recorded as "
-            "external_sk_fitness)",
-        )
-    if t.fitness == "local_external" and (t.lanes < 2 or t.lamps != "alternate"):
-        raise ConfigError(
-            "task.fitness",
-            t.fitness,
-            f"{INTERNAL}; local_external needs task.lanes >= 2 and task.lamps = alternate, "
+            f"{INTERNAL}; {t.fitness} needs task.lanes >= 2 and task.lamps = alternate, "
             "where each box has one robot to credit (a robot cannot sense box positions, "
             "and in a shared corridor no box belongs to one robot)",
         )
@@ -465,7 +463,9 @@ class Lamps:
     (``world.reward``): ``(1 + v) / 2`` with v the distance its lane's boxes moved
     toward the lit lamp this step over the distance the robot covers in a step at top
     speed, clipped to [-1, 1] (robot k is alone in lane k, whose boxes are the k-th
-    block of the objects).
+    block of the objects). With ``global_external`` v also takes away half of this
+    step's change of the robot's distance to its boxes (a box that reappears does not
+    count as moving away).
     """
 
     def __init__(self, cfg: Config) -> None:
@@ -478,7 +478,8 @@ class Lamps:
         self.x0, self.x1, self.level = 0.0, cfg.task.length, cfg.task.intensity
         self.lights = np.zeros((0, 3))
         self.lit = 1  # index of the lit lamp: 0 near end (x = 0), 1 far end
-        self.credit = cfg.task.fitness == "local_external"
+        self.credit = cfg.task.fitness if cfg.task.fitness.endswith("_external") else ""
+        self.dist = np.zeros(0)  # each box's distance to its lane's robot (global_external)
         self.stride = cfg.robot.max_speed * cfg.run.dt  # m a robot drives in a step
         self.lanes = cfg.task.lanes
         self.toward = np.zeros(0)
@@ -499,7 +500,15 @@ class Lamps:
         self.delivered = np.zeros(m, dtype=np.int64)
         self.wrong = np.zeros(m, dtype=np.int64)
         self.bands = _bands(world)
+        self.dist = self._distances(world)
         self._light(1)
+
+    def _distances(self, world: World) -> np.ndarray:
+        """(M,) each box's centre distance to the robot of its lane (robot k, boxes of
+        block k)."""
+        per = max(1, world.obj_pos.shape[0] // max(1, world.n))
+        owner = np.minimum(np.arange(world.obj_pos.shape[0]) // per, world.n - 1)
+        return np.hypot(*(world.obj_pos - world.pos[owner]).T)
 
     def _light(self, lit: int) -> None:
         self.lit = lit
@@ -522,11 +531,17 @@ class Lamps:
         moved = self.sign * (world.obj_pos[:, 0] - self.prev)
         self.toward += moved
         if self.credit:
-            per_lane = moved.reshape(self.lanes, -1).sum(axis=1)
+            gain = moved
+            if self.credit == "global_external":
+                d = self._distances(world)
+                gain = moved - 0.5 * (d - self.dist)
+            per_lane = gain.reshape(self.lanes, -1).sum(axis=1)
             np.clip(per_lane / self.stride, -1.0, 1.0, out=world.reward)
             world.reward[:] = 0.5 * (1.0 + world.reward)
         if self.respawn:
             self._deliver(world)
+        if self.credit == "global_external":
+            self.dist = self._distances(world)  # after a box reappeared
         self.prev[:] = world.obj_pos[:, 0]
         lit = 1 - ((world.step_index + 1) // self.period) % 2  # the lamp of the next step
         if lit != self.lit:
@@ -558,10 +573,13 @@ class Lamps:
             "prev": self.prev.copy(),
             "delivered": self.delivered.copy(),
             "wrong": self.wrong.copy(),
+            **({"dist": self.dist.copy()} if self.credit == "global_external" else {}),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self._light(int(state["lit"]))
+        if "dist" in state:
+            self.dist = np.array(state["dist"], dtype=float)
         self.toward = np.array(state["toward"], dtype=float)
         self.prev = np.array(state["prev"], dtype=float)
         self.delivered = np.array(state["delivered"], dtype=np.int64)
@@ -599,7 +617,7 @@ def edges(p: Percepts) -> np.ndarray:
 def reward(cfg: Config):
     fitness = cfg.task.fitness
     _refuse_external(cfg.task)
-    if fitness == "local_external":
+    if fitness.endswith("_external"):
         return None  # the Lamps process writes world.reward from the boxes' motion
 
     def local_internal(p: Percepts) -> np.ndarray:

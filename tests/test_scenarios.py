@@ -87,12 +87,11 @@ def test_arena_scales_with_robot_count(name):
     assert len(b.objects) == 4 * len(a.objects)  # the object density is kept too
 
 
-def test_box_pushing_refuses_external_fitness_where_no_box_is_one_robots():
+@pytest.mark.parametrize("fitness", ["local_external", "global_external"])
+def test_box_pushing_refuses_external_fitness_where_no_box_is_one_robots(fitness):
     sc = get_scenario("box_pushing")
-    with pytest.raises(ConfigError, match="PGTA has no trials"):
-        sc.world(sc.config({"task.fitness": "global_external"}))
     for over in ({}, {"task.lamps": "alternate"}, {**LANES, "task.lamps": "one"}):
-        cfg = sc.config({**over, "task.fitness": "local_external"})
+        cfg = sc.config({**over, "task.fitness": fitness})
         with pytest.raises(ConfigError, match="no box belongs to one robot"):
             sc.world(cfg)
 
@@ -307,6 +306,47 @@ def test_box_pushing_external_reward_pays_each_robot_its_own_boxs_travel():
     w.obj_pos[0, 0] = x[0] - 0.25 * stride
     lamps.step(w)
     np.testing.assert_allclose(w.reward, [0.625, 0.5, 0.5], rtol=0, atol=1e-12)
+
+
+def test_box_pushing_global_external_pays_the_increment_of_sk_f():
+    """global_external: (1 + v) / 2 with v the box's travel toward the lit lamp minus half
+    the change of the robot-box distance, over the stride: closing in pays, backing off
+    costs, and a box that reappears is not a robot moving away."""
+    sc = get_scenario("box_pushing")
+    w = sc.world(sc.config({**LANES, "task.fitness": "global_external"}))
+    lamps, stride = w.processes[0], w.cfg.robot.max_speed * w.dt
+    lamps.prev[:] = w.obj_pos[:, 0]
+    lamps.dist = lamps._distances(w)
+    d0 = lamps.dist.copy()
+    w.pos[0, 0] += 0.5 * stride  # robot 0 closes in on its box (ahead of it, at larger x)
+    w.pos[1, 0] -= 0.5 * stride  # robot 1 backs off
+    w.obj_pos[2, 0] += 0.4 * stride  # box 2 goes toward the lit lamp, away from its robot
+    lamps.step(w)
+    got = lamps._distances(w) - d0
+    assert got[0] < 0 < got[1]
+    want = 0.5 * (1 + np.clip((np.array([0, 0, 0.4 * stride]) - 0.5 * got) / stride, -1, 1))
+    np.testing.assert_allclose(w.reward, want, rtol=0, atol=1e-12)
+    assert w.reward[0] > 0.5 > w.reward[1]
+    np.testing.assert_allclose(lamps.dist, lamps._distances(w), rtol=0, atol=0)
+
+
+def test_box_pushing_global_external_resumes_bit_for_bit(tmp_path):
+    from embodied.checkpoint import load_checkpoint
+    from embodied.runner import RunOptions, run_scenario
+
+    sc = get_scenario("box_pushing")
+    cfg = sc.config({**LANES, "task.fitness": "global_external", "run.steps": 240})
+    opts = {"no_rrd": True, "quiet": True}
+    whole = run_scenario(sc, cfg, RunOptions(out=tmp_path / "whole", **opts))
+    part = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", max_steps=110, **opts))
+    again = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", resume=True, **opts))
+    assert whole.exit_code == part.exit_code == again.exit_code == 0
+    _, a = load_checkpoint(tmp_path / "whole")
+    _, b = load_checkpoint(tmp_path / "part")
+    assert a["state_hash"] == b["state_hash"]
+    assert (tmp_path / "whole" / "metrics.csv").read_text() == (
+        tmp_path / "part" / "metrics.csv"
+    ).read_text()
 
 
 def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
