@@ -657,6 +657,17 @@ lanes for 40,000 steps and 24 lanes for 120,000). Rule, stated before they ran: 
 the signed cells, one pick per layout, both run on ten seeds in results.md's section
 on the papers' measure, and the row takes the best of its PGTA conditions.
 
+The four (same day): the energies live in every cell (0.32 to 0.48; best robot 0.66 to
+0.97, both 24-lane cells eligible) while the boxes go, if anywhere, away from the lit
+lamp (-0.024 to 0.001 m per robot-minute; -0.024 [-0.041, -0.007] with 24 lanes at
+0.01). Replayed (six lanes at 0.01, seed 1), what the whole run paid summed to -0.45 m
+(box travel -0.46 m, closing in 0.01 m), yet the energies ended at 0.51. PGTA's energy
+is held to [0, 1]: what a robot loses at 0 is forgotten, so a reward that swings
+around the threshold, as this one does with every move of a robot near its box, keeps
+the energy up by its swings alone. The same holds, more weakly, for the signed measure
+above, whose swings come only from the box. The rule picks x = 0.01 with six lanes
+(0.001) and x = 0.0025 with 24 lanes (-0.010, eligible, against -0.024).
+
 A probe, not a cell (one seed, 12,000 steps, six lanes): in lanes 0.2 m wide, the
 narrowest `task.width` allows, a robot can rarely pass the box, and the light-only
 vehicle pushes it toward the lit lamp at 0.27 m per robot-minute (0.25 boxes delivered

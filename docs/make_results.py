@@ -337,6 +337,12 @@ BOX_EXTERNAL_24 = dict(
         "lanes, signed external reward, net 0.0025, k 4, 30-s lamps, 24 lanes, 120,000 steps"
     ]
 )
+# and the picks of the four SK f cells (global_external), one per layout, stated before
+# these runs
+BOX_SK = dict(LAMP_CELLS["lanes, SK f reward, net 0.01, k 4, 30-s lamps"])
+BOX_SK_24 = dict(
+    LAMP_CELLS["lanes, SK f reward, net 0.0025, k 4, 30-s lamps, 24 lanes, 120,000 steps"]
+)
 BOX_EXTERNAL_COMMENT = """
 Every reward above is one a robot can sense. Lee et al. and Sprinkhuizen-Kuyper et al.
 scored a robot by what its box did, measured from outside. Here each robot is paid that
@@ -931,6 +937,8 @@ robot-sensible rewards drives it.
         conditions={
             **_box_conditions("papers' measure", BOX_EXTERNAL, vehicles=True),
             **_box_conditions("papers' measure, 24 lanes, 120,000 steps", BOX_EXTERNAL_24),
+            **_box_conditions("papers' measure, SK f", BOX_SK),
+            **_box_conditions("papers' measure, SK f, 24 lanes, 120,000 steps", BOX_SK_24),
         },
         metrics={
             **LAMP_RESULT_METRICS,
@@ -1830,7 +1838,9 @@ CLAIMS = [
         "robot's own box moved toward the lit lamp (signed), over its top-speed stride, read "
         "by the arena as the papers' did (not a reward a robot senses), a net 0.01 of top "
         "speed asked; and 24 lanes for 120,000 steps, a net 0.0025 asked",
-        _judge_lamps("papers' measure", ("24 lanes, 120,000 steps",)),
+        _judge_lamps(
+            "papers' measure", ("24 lanes, 120,000 steps", "SK f", "SK f, 24 lanes, 120,000 steps")
+        ),
     ),
 ]
 
