@@ -354,9 +354,11 @@ toward the lit lamp in a step, over the distance the robot drives in a step at t
 speed (signed, clipped to [-1, 1]): 0.5 for a box at rest. With an energy threshold of
 `0.5 + x / 2`, a robot's energy integrates its box's net travel beyond x of top speed.
 The layout is the six lanes with 30-s lamps, and 24 lanes for 120,000 steps (80
-robot-hours of evolution). The two conditions are the picks of box-sweep.md's four
+robot-hours of evolution). These two conditions are the picks of box-sweep.md's four
 signed cells (none eligible, so in each layout the highest box travel), stated before
-these runs. The rule is the lanes' rule; the row takes the better of the two.
+these runs. Two more pay Sprinkhuizen-Kuyper et al.'s global external fitness as it
+accrues (below). The rule is the lanes' rule; the row takes the best of its four PGTA
+conditions.
 
 A first version paid `max(v, 0)`, which paid a robot that pushes its box one way,
 whatever lamp is lit, while that lamp is lit. Its ten-seed runs: box travel 0.006 and
@@ -377,11 +379,30 @@ given 0.015 [0.003, 0.026], the only box interval above 0 so far; over ten seeds
 falls back across 0. A few robots push their box a little, which is what the threshold
 asks; the rest do not push.
 
-Not reproduced. Even when paid exactly what the papers counted, for as much robot-time
-as a small generational GA would spend, PGTA on these robots does not evolve pushing
-toward the lit lamp. So what fails in the box rows is the search, not only the rewards:
-pushing has to be found from random genomes, through selection that is local, noisy and
-asynchronous, by six or 24 robots.
+The last four conditions pay Sprinkhuizen-Kuyper et al.'s global external fitness, `f =
+d(B_T, B_0) - d(B_T, R_T) / 2`, as it accrues (`task.fitness = global_external`): each
+step pays `(1 + v) / 2`, v the box's travel toward the lit lamp minus half the change of
+the robot's distance to its box, over the stride. Summed, that is f toward the lit
+lamp, and unlike the measure above it pays closing in on the box, the step before any
+push. They are the picks of box-sweep.md's four such cells, one per layout (six lanes
+asking a net 0.01, none eligible; 24 lanes for 120,000 steps asking a net 0.0025, the
+higher box travel of the two eligible), stated before these runs. The energies rise:
+0.364 [0.316, 0.412] and 0.469 [0.422, 0.516], against 0.134 and 0.137 without
+exchange. The boxes do not follow: -0.008 [-0.021, 0.005] m per robot-minute with six
+lanes, and with 24 lanes -0.010 [-0.018, -0.002], away from the lit lamp. What keeps
+the energies up is not f. PGTA's energy is held to [0, 1], and what a robot loses at 0
+is forgotten, so a reward that swings around the threshold, as this one does with
+every move a robot makes near its box, raises the energy by its swings alone: random
+genomes, without exchange, hold 0.13 on it. Replayed, one six-lane run's pay summed to
+-0.45 m of f over the whole run, and its energies ended at 0.51 (box-sweep.md). The
+signed measure above swings too, but only when a box moves.
+
+Not reproduced. Even when paid what the papers counted, for as much robot-time as a
+small generational GA would spend, PGTA on these robots does not evolve pushing toward
+the lit lamp. So what fails in the box rows is the search, not only the rewards:
+pushing has to be found from random genomes, by six or 24 robots, through selection
+that is local, noisy and asynchronous. And a signed reward meets PGTA's bounded energy
+badly: the bound at 0 turns its swings into energy.
 """
 BOX_LANES_COMMENT = """
 In one shared corridor, the rewards that pay nothing for driving were earned by trailing
@@ -1837,7 +1858,8 @@ CLAIMS = [
         "the six lanes with 30-s lamps; task.fitness = local_external: the distance the "
         "robot's own box moved toward the lit lamp (signed), over its top-speed stride, read "
         "by the arena as the papers' did (not a reward a robot senses), a net 0.01 of top "
-        "speed asked; and 24 lanes for 120,000 steps, a net 0.0025 asked",
+        "speed asked; and 24 lanes for 120,000 steps, a net 0.0025 asked; the same two "
+        "with Sprinkhuizen-Kuyper's f paid as it accrues (global_external)",
         _judge_lamps(
             "papers' measure", ("24 lanes, 120,000 steps", "SK f", "SK f, 24 lanes, 120,000 steps")
         ),

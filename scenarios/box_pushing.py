@@ -68,6 +68,10 @@ local, internal or external, and four of ours:
     (clipped to [-1, 1]). Summed over the steps it is f toward the lit lamp; unlike
     ``local_external`` it also pays closing in on the box (0.75 at top speed), which
     a robot must do before it can push. The same layouts as ``local_external`` only.
+    Every move of a robot near its box swings this reward around the threshold, and
+    PGTA's energy, held to [0, 1], turns swings into energy: in docs/results.md the
+    energies rise (0.47 against 0.14 without exchange) while the boxes go, if anywhere,
+    away from the lit lamp.
     Its end-of-trial form is recorded every interval as ``external_sk_fitness``, with
     ``external_box_speed`` and ``external_box_progress`` (mean box displacement
     toward the light, m).
