@@ -91,6 +91,19 @@ def _lamp_cell(
     return {**LAMPS, **(extra or {}), SW: switch, FIT: fitness, G: gain, D: decay, K: k, F: 0.1}
 
 
+def _external_cells(name: str, fitness: str) -> dict[str, dict[str, Any]]:
+    """Four lane cells on an arena-read measure, 30-s lamps: a net box travel of x = 0.0025
+    and 0.01 of the top speed asked (energy threshold 0.5 + x / 2, the measure being 0.5
+    at rest), with six lanes for the default run and with 24 lanes for 120,000 steps."""
+    return {
+        f"lanes, {name}, net {x:g}, k 4, 30-s lamps{tag}": _lamp_cell(
+            fitness, 0.5, 0.5 * (0.5 + x / 2), 4.0, switch=30.0, extra={**LANES_6, **more}
+        )
+        for more, tag in (({}, ""), ({**LANES_24, **LONG}, ", 24 lanes, 120,000 steps"))
+        for x in (0.0025, 0.01)
+    }
+
+
 LAMP_CELLS: dict[str, dict[str, Any]] = {
     "two lamps, Lee's reward, energy 0.4, k 1": _lamp_cell("local_internal", 0.1, 0.04, 1.0),
     "two lamps, light reward, energy 0.02, k 4, 30-s lamps": _lamp_cell(
@@ -194,32 +207,11 @@ LAMP_CELLS: dict[str, dict[str, Any]] = {
     },
     # added after those (2026-12-24, later): the papers' own measure, the net motion of
     # the robot's box toward the lit lamp read by the arena (local_external, lanes only),
-    # to tell whether PGTA selects pushing when it is paid exactly for it; an energy
-    # threshold of 0.5 + x / 2 asks for a net box travel of x of the top speed
-    **{
-        f"lanes, signed external reward, net {x:g}, k 4, 30-s lamps{tag}": _lamp_cell(
-            "local_external", 0.5, 0.5 * (0.5 + x / 2), 4.0, switch=30.0, extra={**LANES_6, **more}
-        )
-        for x, tag, more in (
-            (0.0025, "", {}),
-            (0.01, "", {}),
-            (0.0025, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
-            (0.01, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
-        )
-    },
+    # to tell whether PGTA selects pushing when it is paid exactly for it
+    **_external_cells("signed external reward", "local_external"),
     # added after those: Sprinkhuizen-Kuyper's global external f paid as it accrues
     # (global_external), which also pays closing in on the box
-    **{
-        f"lanes, SK f reward, net {x:g}, k 4, 30-s lamps{tag}": _lamp_cell(
-            "global_external", 0.5, 0.5 * (0.5 + x / 2), 4.0, switch=30.0, extra={**LANES_6, **more}
-        )
-        for x, tag, more in (
-            (0.0025, "", {}),
-            (0.01, "", {}),
-            (0.0025, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
-            (0.01, ", 24 lanes, 120,000 steps", {**LANES_24, **LONG}),
-        )
-    },
+    **_external_cells("SK f reward", "global_external"),
 }
 METRICS = {
     "external_box_progress": "box progress toward the light (m)",
