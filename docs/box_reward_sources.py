@@ -8,8 +8,10 @@ what is nearest in front of the earning robot when it earns it (true positions, 
 the robots do not see): a box, another robot, or neither (a wall, or nothing: the
 light-drive reward pays driving in free space). Something is "in front" when its
 surface is within ``REACH`` of the robot's front, within 45 degrees of its heading.
-With ``task.fitness = local_external`` (the arena's measure, 0.5 for a box at rest) the
-split counts the reward above 0.5, what the box's travel toward the lit lamp pays.
+With ``task.fitness = local_external`` or ``global_external`` (the arena's measures,
+0.5 for a box at rest) the split, and the mean, count the reward above 0.5: what the
+box's travel toward the lit lamp (and, for ``global_external``, closing in on the box)
+pays.
 
     python docs/box_reward_sources.py sweeps/box-env/<cell>/runs/*     # one row a run
 """
@@ -57,7 +59,7 @@ def sources(folder: Path, steps: int) -> dict[str, float]:
     w = run.scenario.world(cfg)
     w.set_genomes(run.genomes[np.arange(w.n) % len(run.genomes)])
     r, half = cfg.robot.radius, cfg.task.box_size / 2
-    rest = 0.5 if cfg.task.fitness == "local_external" else 0.0
+    rest = 0.5 if cfg.task.fitness.endswith("_external") else 0.0
     earned = {"box": 0.0, "robot": 0.0, "neither": 0.0}
     for _ in range(steps):
         w.step()
@@ -94,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     a = p.parse_args(argv)
     if a.steps < 1:
-        p.error(f"--steps = {a.steps}: an integer >= 1")
+        print(f"error: --steps = {a.steps}: an integer >= 1", file=sys.stderr)
+        return 2
     rows = []
     for folder in a.runs:  # every folder is read before the table starts
         try:
@@ -102,7 +105,10 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-    print("| run | mean reward per robot-step | box in front | robot in front | neither |")
+    print(
+        "| run | mean reward per robot-step (above 0.5 for the arena's measures) | box in "
+        "front | robot in front | neither |"
+    )
     print("|---|---|---|---|---|")
     for label, s in rows:
         print(

@@ -633,7 +633,7 @@ beside no exchange and both vehicles on the six-lane layout, judged by the lanes
 
 The four (same day): none eligible (best robot 0.02 to 0.84). With six lanes, at x =
 0.0025 one of the three runs' energies lived (0.27 on average) and the box travel was
--0.025 [-0.173, 0.122] m per robot-minute; at 0.01 every energy stayed near 0 (0.001).
+-0.025 [-0.173, 0.122] m per robot-minute; at 0.01 every energy stayed near 0 (0.004).
 With 24 lanes for 120,000 steps, at 0.0025 the box travel was 0.015 [0.003, 0.026],
 the first interval of any box cell above 0 (three seeds), and at 0.01 -0.012 [-0.027,
 0.003]. The rule picks x = 0.01 with six lanes (0.001) and x = 0.0025 with 24 lanes.

@@ -354,10 +354,13 @@ toward the lit lamp in a step, over the distance the robot drives in a step at t
 speed (signed, clipped to [-1, 1]): 0.5 for a box at rest. With an energy threshold of
 `0.5 + x / 2`, a robot's energy integrates its box's net travel beyond x of top speed.
 The layout is the six lanes with 30-s lamps, and 24 lanes for 120,000 steps (80
-robot-hours of evolution). These two conditions are the picks of box-sweep.md's four
-signed cells (none eligible, so in each layout the highest box travel), stated before
-these runs. Two more pay Sprinkhuizen-Kuyper et al.'s global external fitness as it
-accrues (below). The rule is the lanes' rule; the row takes the best of its four PGTA
+robot-hours of evolution). These two PGTA conditions, each beside its no-exchange runs
+(the vehicles run on the six-lane layout), are the picks of box-sweep.md's four signed
+cells, one per layout, stated before these runs: no cell's best robot reached energy
+0.9, so box-sweep.md's rule took the cell with the highest box travel. Two more PGTA
+conditions pay Sprinkhuizen-Kuyper et al.'s global external fitness as it accrues
+(below). The verdict asks what the lanes' row asks, box travel toward the lit lamp
+above 0 and above no exchange, intervals apart, of the best of the four PGTA
 conditions.
 
 A first version paid `max(v, 0)`, which paid a robot that pushes its box one way,
@@ -379,14 +382,16 @@ given 0.015 [0.003, 0.026], the only box interval above 0 so far; over ten seeds
 falls back across 0. A few robots push their box a little, which is what the threshold
 asks; the rest do not push.
 
-The last four conditions pay Sprinkhuizen-Kuyper et al.'s global external fitness, `f =
+The last two PGTA conditions (with their no-exchange runs, the last four of the tables)
+pay Sprinkhuizen-Kuyper et al.'s global external fitness, `f =
 d(B_T, B_0) - d(B_T, R_T) / 2`, as it accrues (`task.fitness = global_external`): each
 step pays `(1 + v) / 2`, v the box's travel toward the lit lamp minus half the change of
 the robot's distance to its box, over the stride. Summed, that is f toward the lit
 lamp, and unlike the measure above it pays closing in on the box, the step before any
 push. They are the picks of box-sweep.md's four such cells, one per layout (six lanes
-asking a net 0.01, none eligible; 24 lanes for 120,000 steps asking a net 0.0025, the
-higher box travel of the two eligible), stated before these runs. The energies rise:
+asking a net 0.01 of top speed, the highest box travel as no cell was eligible; 24
+lanes for 120,000 steps asking a net 0.0025, the higher box travel of the two cells
+whose best robot reached 0.9), stated before these runs. The energies rise:
 0.364 [0.316, 0.412] and 0.469 [0.422, 0.516], against 0.134 and 0.137 without
 exchange. The boxes do not follow: -0.008 [-0.021, 0.005] m per robot-minute with six
 lanes, and with 24 lanes -0.010 [-0.018, -0.002], away from the lit lamp. What keeps
@@ -958,13 +963,12 @@ robot-sensible rewards drives it.
         conditions={
             **_box_conditions("papers' measure", BOX_EXTERNAL, vehicles=True),
             **_box_conditions("papers' measure, 24 lanes, 120,000 steps", BOX_EXTERNAL_24),
-            **_box_conditions("papers' measure, SK f", BOX_SK),
-            **_box_conditions("papers' measure, SK f, 24 lanes, 120,000 steps", BOX_SK_24),
+            **_box_conditions("papers' measure, SK f reward", BOX_SK),
+            **_box_conditions("papers' measure, SK f reward, 24 lanes, 120,000 steps", BOX_SK_24),
         },
         metrics={
             **LAMP_RESULT_METRICS,
-            "mean_performance": "internal: PGTA energy (the box's travel toward the lit "
-            "lamp, integrated)",
+            "mean_performance": "internal: PGTA energy (the condition's measure, integrated)",
         },
         plots=("external_pushed_per_robot_min", "mean_performance"),
         comment=BOX_EXTERNAL_COMMENT,
@@ -1861,7 +1865,8 @@ CLAIMS = [
         "speed asked; and 24 lanes for 120,000 steps, a net 0.0025 asked; the same two "
         "with Sprinkhuizen-Kuyper's f paid as it accrues (global_external)",
         _judge_lamps(
-            "papers' measure", ("24 lanes, 120,000 steps", "SK f", "SK f, 24 lanes, 120,000 steps")
+            "papers' measure",
+            ("24 lanes, 120,000 steps", "SK f reward", "SK f reward, 24 lanes, 120,000 steps"),
         ),
     ),
 ]

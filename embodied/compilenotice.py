@@ -83,8 +83,8 @@ class CompileNotice(event.Listener):
         elif now - self._last_line >= EVERY:
             self._last_line = now
             self._write(
-                f"  still compiling {self._name} ({spent:.0f} s so far; "
-                f"{self.count} kernels done, {self.seconds:.0f} s)"
+                f"  still compiling {self._name} ({spent:.0f} s on it; "
+                f"{self.count} kernels done before it, in {self.seconds:.0f} s)"
             )
 
     def _beating(self) -> None:

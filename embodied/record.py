@@ -182,6 +182,7 @@ class RunFolder:
         self.path = Path(path)
         self.created = False
         p = self.path
+        self._made = [a for a in (p, *p.parents) if not a.exists()]  # this run would make
         option = "--resume" if resume else "--out"
         if p.exists() and not p.is_dir():
             raise ConfigError(option, str(p), "a folder (a file of that name exists)")
@@ -265,13 +266,15 @@ class RunFolder:
             ) from None
 
     def discard_if_unused(self) -> None:
-        """Remove the folder if this run created it and nothing was written."""
+        """Remove the folder if this run created it and nothing was written, and the
+        parent folders it created for it if they are still empty."""
         if not (self.created and self.lock.held and self.path.exists()):
             return
         if all(f.name == LOCK_NAME for f in self.path.iterdir()):
             with contextlib.suppress(OSError):
                 (self.path / LOCK_NAME).unlink()
-                self.path.rmdir()
+                for folder in self._made:  # innermost first; stops at one not empty
+                    folder.rmdir()
 
     def close(self) -> None:
         """Release the folder's lock (the run is over)."""

@@ -51,7 +51,8 @@ local, internal or external, and four of ours:
     exactly what the papers counted. The velocity v, as a fraction of the robot's top
     speed, is signed: the reward is ``(1 + v) / 2`` (0.5 for a box at rest, 1 pushed
     toward the lit lamp at top speed, 0 away from it), so that with an energy threshold
-    ``0.5 + x / 2`` the energy integrates the box's net travel beyond x. A first
+    ``0.5 + x / 2`` (``performance.decay = performance.gain * (0.5 + x / 2)``) the
+    energy integrates the box's net travel beyond x of the top speed. A first
     version paid ``max(v, 0)`` and so paid a robot that pushes its box one way whatever
     lamp is lit, while that lamp is lit (docs/box-sweep.md). It needs ``task.lanes``
     (at least two) and ``task.lamps = alternate``, where each box has one robot to
@@ -72,9 +73,10 @@ local, internal or external, and four of ours:
     PGTA's energy, held to [0, 1], turns swings into energy: in docs/results.md the
     energies rise (0.47 against 0.14 without exchange) while the boxes go, if anywhere,
     away from the lit lamp.
-    Its end-of-trial form is recorded every interval as ``external_sk_fitness``, with
-    ``external_box_speed`` and ``external_box_progress`` (mean box displacement
-    toward the light, m).
+    With one lamp its end-of-trial form is recorded every interval as
+    ``external_sk_fitness``, with ``external_box_speed`` and ``external_box_progress``
+    (mean box displacement toward the light, m); with two lamps the rows record the box
+    travel toward the lit lamp instead (:class:`BoxMeasures`).
 
 The reward feeds PGTA's virtual energy (``performance.route = energy``, ``e += (0.1 r -
 0.04) dt``): a robot whose reward stays above 0.4 climbs to energy 1 and stops accepting
@@ -820,7 +822,8 @@ def ignored(cfg: Config, keys: list[str]) -> list[str]:
         return [
             f"task.lanes = {t.lanes} with exchange.line_of_sight = true: no genes "
             "cross the lane walls, so each robot evolves alone (set "
-            "exchange.line_of_sight = false and an exchange.range that spans the lanes)"
+            "exchange.line_of_sight = false and an exchange.range of several lane pitches; "
+            "docs/results.md's lane runs use 2 m)"
         ]
     pitch = t.width + LANE_WALL
     if e.range < pitch:

@@ -138,6 +138,24 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
     assert not out.exists()  # nothing written
 
 
+def test_a_run_refused_while_its_world_is_built_leaves_no_folders(tmp_path):
+    """An error raised once the run folder exists (the arena's own checks) removes the
+    folder and the parent folders the run made for it, and nothing it did not make."""
+    out = tmp_path / "made" / "deeper" / "run"
+    r = _run(
+        str(ROOT / "scenarios" / "box_pushing.py"),
+        "--out",
+        str(out),
+        "--set",
+        "task.lanes=3",
+        "--set",
+        "robots.count=4",
+        cwd=tmp_path,
+    )
+    assert r.returncode == 2 and "equal to task.lanes (3)" in r.stderr
+    assert not (tmp_path / "made").exists() and tmp_path.exists()
+
+
 def test_refuses_to_overwrite_and_force_replaces(tmp_path):
     out = tmp_path / "run"
     out.mkdir()

@@ -278,15 +278,17 @@ def test_box_reward_sources_splits_a_box_run_and_refuses_other_folders(tmp_path,
     assert len(out) == 3 and out[2].startswith("| box_pushing |")
     shares = [float(x) for x in out[2].strip("| ").split(" | ")[2:]]
     assert sum(shares) == pytest.approx(1.0, abs=0.011)  # printed to two decimals
-    # the arena's measure (0.5 for a box at rest): only the pay above 0.5 is split
+    # the arena's measures (0.5 for a box at rest): only the pay above 0.5 is split
     sc = get_scenario("box_pushing")
     over = {"task.lanes": 3, "robots.count": 3, "task.width": 0.3, "task.boxes": 1}
-    over |= {"task.lamps": "alternate", "task.fitness": "local_external"}
-    cfg = sc.config({**over, "run.steps": 60, "run.seed": 3})
-    opts = RunOptions(out=tmp_path / "external", no_rrd=True, quiet=True)
-    assert run_scenario(sc, cfg, opts).exit_code == 0
-    s = box_reward_sources.sources(tmp_path / "external", 30)
-    assert 0.0 <= s["reward"] < 0.1  # at rest the reward is 0.5 a robot-step
+    for fitness in ("local_external", "global_external"):
+        cfg = sc.config({**over, "task.lamps": "alternate", "task.fitness": fitness})
+        opts = RunOptions(out=tmp_path / fitness, no_rrd=True, quiet=True)
+        assert run_scenario(sc, cfg.replace(**{"run.steps": 60}), opts).exit_code == 0
+        s = box_reward_sources.sources(tmp_path / fitness, 30)
+        assert 0.0 <= s["reward"] < 0.1  # at rest the reward is 0.5 a robot-step
+    assert box_reward_sources.main([str(runs["box_pushing"]), "--steps", "0"]) == 2
+    assert capsys.readouterr().err == "error: --steps = 0: an integer >= 1\n"
     assert box_reward_sources.main([str(runs["phototaxis"])]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""

@@ -433,8 +433,10 @@ def test_compile_notice_keeps_talking_while_one_kernel_compiles():
         notice.tick(t0 + dt)
     lines = [x for x in stream.getvalue().splitlines() if "still compiling" in x]
     assert len(lines) == 2 and compilenotice.EVERY == 5.0, lines
-    assert lines[0] == "  still compiling test_first_hour.kernel (6 s so far; 0 kernels done, 0 s)"
-    assert lines[1].startswith("  still compiling test_first_hour.kernel (11 s so far")
+    assert lines[0] == (
+        "  still compiling test_first_hour.kernel (6 s on it; 0 kernels done before it, in 0 s)"
+    )
+    assert lines[1].startswith("  still compiling test_first_hour.kernel (11 s on it")
     notice.on_end(ev)
     notice.tick(t0 + 30.0)  # nothing compiling: nothing to say
     assert stream.getvalue().count("still compiling") == 2
