@@ -59,7 +59,7 @@ def test_make_results_runs_sweeps_and_writes_tables_and_figures(tmp_path):
         ("survival_sweep.py", "survival-sweep.md", 5),
         ("survival_food_sweep.py", "survival-food-sweep.md", 8),
         ("survival_reserve_sweep.py", "survival-reserve-sweep.md", 8),
-        ("box_sweep.py", "box-sweep.md", 40),
+        ("box_sweep.py", "box-sweep.md", 48),
     ],
 )
 def test_environment_sweeps_run_and_write_their_page(tmp_path, script, page, cells):
