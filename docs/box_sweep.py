@@ -642,7 +642,8 @@ Four more, added after those four and their ten seeds: Sprinkhuizen-Kuyper et al
 global external fitness, `f = d(B_T, B_0) - d(B_T, R_T) / 2`, paid as it accrues
 (`task.fitness = global_external`): each step pays `(1 + v) / 2` with v the box's
 travel toward the lit lamp minus half the change of the robot's distance to its box,
-over the top-speed stride. Summed, that is f toward the lit lamp. Unlike the signed
+over the top-speed stride. Summed, that is f toward the lit lamp (but for the starting
+distance of each box that reappears, whose jump away is not charged). Unlike the signed
 measure it also pays closing in on the box, the step before any push, which random
 genomes must otherwise find unpaid. The same four cells (x = 0.0025 and 0.01, six
 lanes for 40,000 steps and 24 lanes for 120,000). Rule, stated before they ran: as for
@@ -653,7 +654,9 @@ The four (same day): the energies live in every cell (0.32 to 0.48; best robot 0
 0.97, both 24-lane cells eligible) while the boxes go, if anywhere, away from the lit
 lamp (-0.024 to 0.001 m per robot-minute; -0.024 [-0.041, -0.007] with 24 lanes at
 0.01). Replayed (six lanes at 0.01, seed 1), what the whole run paid summed to -0.45 m
-(box travel -0.46 m, closing in 0.01 m), yet the energies ended at 0.51. PGTA's energy
+(box travel -0.46 m, closing in 0.01 m; the jumps of reappearing boxes away from their
+robots, which the reward does not charge, were -1.21 m more), yet the energies ended at
+0.51. PGTA's energy
 is held to [0, 1]: what a robot loses at 0 is forgotten, so a reward that swings
 around the threshold, as this one does with every move of a robot near its box, keeps
 the energy up by its swings alone. The same holds, more weakly, for the signed measure

@@ -383,24 +383,26 @@ falls back across 0. A few robots push their box a little, which is what the thr
 asks; the rest do not push.
 
 The last two PGTA conditions (with their no-exchange runs, the last four of the tables)
-pay Sprinkhuizen-Kuyper et al.'s global external fitness, `f =
-d(B_T, B_0) - d(B_T, R_T) / 2`, as it accrues (`task.fitness = global_external`): each
-step pays `(1 + v) / 2`, v the box's travel toward the lit lamp minus half the change of
-the robot's distance to its box, over the stride. Summed, that is f toward the lit
-lamp, and unlike the measure above it pays closing in on the box, the step before any
-push. They are the picks of box-sweep.md's four such cells, one per layout (six lanes
-asking a net 0.01 of top speed, the highest box travel as no cell was eligible; 24
+pay Sprinkhuizen-Kuyper et al.'s global external fitness, `f = d(B_T, B_0) - d(B_T, R_T)
+/ 2`, as it accrues (`task.fitness = global_external`): each step pays `(1 + v) / 2`, v
+the box's travel toward the lit lamp minus half the change of the robot's distance to
+its box, over the stride. Summed, that is f toward the lit lamp, but for the distance at
+which each new placement of a box starts (a box that reappears is not charged for its
+jump away), and unlike the measure above it pays closing in on the box, the step before
+any push. They are the picks of box-sweep.md's four such cells, one per layout (six
+lanes asking a net 0.01 of top speed, the highest box travel as no cell was eligible; 24
 lanes for 120,000 steps asking a net 0.0025, the higher box travel of the two cells
-whose best robot reached 0.9), stated before these runs. The energies rise:
-0.364 [0.316, 0.412] and 0.469 [0.422, 0.516], against 0.134 and 0.137 without
-exchange. The boxes do not follow: -0.008 [-0.021, 0.005] m per robot-minute with six
-lanes, and with 24 lanes -0.010 [-0.018, -0.002], away from the lit lamp. What keeps
-the energies up is not f. PGTA's energy is held to [0, 1], and what a robot loses at 0
-is forgotten, so a reward that swings around the threshold, as this one does with
-every move a robot makes near its box, raises the energy by its swings alone: random
-genomes, without exchange, hold 0.13 on it. Replayed, one six-lane run's pay summed to
--0.45 m of f over the whole run, and its energies ended at 0.51 (box-sweep.md). The
-signed measure above swings too, but only when a box moves.
+whose best robot reached 0.9), stated before these runs. The energies rise: 0.364
+[0.316, 0.412] and 0.469 [0.422, 0.516], against 0.134 and 0.137 without exchange. The
+boxes do not follow: -0.008 [-0.021, 0.005] m per robot-minute with six lanes, and with
+24 lanes -0.010 [-0.018, -0.002], away from the lit lamp. What keeps the energies up is
+not f. PGTA's energy is held to [0, 1], and what a robot loses at 0 is forgotten, so a
+reward that swings around the threshold, as this one does with every move a robot makes
+near its box, raises the energy by its swings alone: random genomes, without exchange,
+hold 0.13 on it. Replayed, one six-lane run's pay summed to -0.45 m of f over the whole
+run (the jumps of reappearing boxes, not charged, would have added -1.21 m more), and
+its energies ended at 0.51 (box-sweep.md). The signed measure above swings too, but only
+when a box moves.
 
 Not reproduced. Even when paid what the papers counted, for as much robot-time as a
 small generational GA would spend, PGTA on these robots does not evolve pushing toward

@@ -66,8 +66,10 @@ local, internal or external, and four of ours:
     paid as it accrues: PGTA has no trials, so each step pays its increment, the box's
     travel toward the lit lamp minus half the change of the robot's distance to its
     box, as ``(1 + v) / 2`` with v that increment over the robot's top-speed stride
-    (clipped to [-1, 1]). Summed over the steps it is f toward the lit lamp; unlike
-    ``local_external`` it also pays closing in on the box (0.75 at top speed), which
+    (clipped to [-1, 1]). Summed over the steps it is f toward the lit lamp, but for
+    f's starting term: a box that reappears starts a new trial, and its jump away from
+    the robot is not charged, so closing in on each new placement is paid in full.
+    Unlike ``local_external`` it pays closing in on the box (0.75 at top speed), which
     a robot must do before it can push. The same layouts as ``local_external`` only.
     Every move of a robot near its box swings this reward around the threshold, and
     PGTA's energy, held to [0, 1], turns swings into energy: in docs/results.md the

@@ -328,6 +328,16 @@ def test_box_pushing_global_external_pays_the_increment_of_sk_f():
     np.testing.assert_allclose(w.reward, want, rtol=0, atol=1e-12)
     assert w.reward[0] > 0.5 > w.reward[1]
     np.testing.assert_allclose(lamps.dist, lamps._distances(w), rtol=0, atol=0)
+    # box 1 delivered at the far end: it reappears in the middle, far from its robot;
+    # the jump is not charged, and the next step measures from where it reappeared
+    from scenarios.box_pushing import _put
+
+    _put(w, 1, w.arena.bounds[2] - 0.1, w.obj_pos[1, 1])
+    lamps.prev[:] = w.obj_pos[:, 0]
+    lamps.dist = lamps._distances(w)
+    lamps.step(w)
+    assert lamps.delivered[1] == 1 and w.reward[1] == 0.5
+    np.testing.assert_allclose(lamps.dist, lamps._distances(w), rtol=0, atol=0)
 
 
 def test_box_pushing_global_external_resumes_bit_for_bit(tmp_path):
