@@ -493,6 +493,35 @@ toward the lit lamp measurably more than random genomes do.
 """
 
 
+def _lamp_experiment(
+    name: str,
+    title: str,
+    tag: str,
+    first: dict[str, Any],
+    others: dict[str, dict[str, Any]],
+    comment: str,
+    paid: str = "reward",
+) -> Experiment:
+    """A two-lamp box experiment: the conditions of ``first`` with both vehicles, then
+    PGTA and no exchange of each of ``others`` ("<tag>, <label>"), the lamps' metrics with
+    the energy of what each condition pays, box travel and energy plotted."""
+    conditions = _box_conditions(tag, first, vehicles=True)
+    for label, cell in others.items():
+        conditions |= _box_conditions(f"{tag}, {label}", cell)
+    return Experiment(
+        name=name,
+        scenario="box_pushing",
+        title=title,
+        conditions=conditions,
+        metrics={
+            **LAMP_RESULT_METRICS,
+            "mean_performance": f"internal: PGTA energy (the condition's {paid}, integrated)",
+        },
+        plots=("external_pushed_per_robot_min", "mean_performance"),
+        comment=comment,
+    )
+
+
 def _box_conditions(tag: str, cell: dict[str, Any], vehicles: bool = False) -> dict:
     """PGTA and no exchange on a box cell ("<label>, <tag>"), and with ``vehicles`` the
     Braitenberg vehicle and the one that reads only its light sensors."""
@@ -922,58 +951,43 @@ robot-sensible rewards drives it.
         plots=("external_pushed_per_robot_min", "mean_performance"),
         comment=BOX_LAMPS_COMMENT,
     ),
-    Experiment(
-        name="box_narrow",
-        scenario="box_pushing",
-        title="Box pushing toward the light, two lamps lit in turn, a narrow corridor",
-        conditions={
-            **_box_conditions("narrow corridor", BOX_NARROW, vehicles=True),
-            **_box_conditions("narrow corridor, 30-s lamps", BOX_NARROW_30),
-            **_box_conditions("narrow corridor, light reward", BOX_NARROW_LIGHT),
-            **_box_conditions("narrow corridor, push reward", BOX_NARROW_PUSH),
+    _lamp_experiment(
+        "box_narrow",
+        "Box pushing toward the light, two lamps lit in turn, a narrow corridor",
+        "narrow corridor",
+        BOX_NARROW,
+        {
+            "30-s lamps": BOX_NARROW_30,
+            "light reward": BOX_NARROW_LIGHT,
+            "push reward": BOX_NARROW_PUSH,
         },
-        metrics={
-            **LAMP_RESULT_METRICS,
-            "mean_performance": "internal: PGTA energy (the condition's reward, integrated)",
-        },
-        plots=("external_pushed_per_robot_min", "mean_performance"),
-        comment=BOX_NARROW_COMMENT,
+        BOX_NARROW_COMMENT,
     ),
-    Experiment(
-        name="box_lanes",
-        scenario="box_pushing",
-        title="Box pushing toward the light, one robot alone with its box in each of six or "
-        "24 lanes",
-        conditions={
-            **_box_conditions("lanes", BOX_LANES, vehicles=True),
-            **_box_conditions("lanes, push-ahead reward", BOX_LANES_AHEAD),
-            **_box_conditions("lanes, push-ahead reward, 24 lanes", BOX_LANES_24),
-            **_box_conditions("lanes, push-ahead reward, 24 lanes, 120,000 steps", BOX_LANES_LONG),
-            **_box_conditions("lanes, push-ahead reward, 24 lanes, 60-s lamps", BOX_LANES_60),
+    _lamp_experiment(
+        "box_lanes",
+        "Box pushing toward the light, one robot alone with its box in each of six or 24 lanes",
+        "lanes",
+        BOX_LANES,
+        {
+            "push-ahead reward": BOX_LANES_AHEAD,
+            "push-ahead reward, 24 lanes": BOX_LANES_24,
+            "push-ahead reward, 24 lanes, 120,000 steps": BOX_LANES_LONG,
+            "push-ahead reward, 24 lanes, 60-s lamps": BOX_LANES_60,
         },
-        metrics={
-            **LAMP_RESULT_METRICS,
-            "mean_performance": "internal: PGTA energy (the condition's reward, integrated)",
-        },
-        plots=("external_pushed_per_robot_min", "mean_performance"),
-        comment=BOX_LANES_COMMENT,
+        BOX_LANES_COMMENT,
     ),
-    Experiment(
-        name="box_external",
-        scenario="box_pushing",
-        title="Box pushing toward the light, each robot paid the papers' own measure",
-        conditions={
-            **_box_conditions("papers' measure", BOX_EXTERNAL, vehicles=True),
-            **_box_conditions("papers' measure, 24 lanes, 120,000 steps", BOX_EXTERNAL_24),
-            **_box_conditions("papers' measure, SK f reward", BOX_SK),
-            **_box_conditions("papers' measure, SK f reward, 24 lanes, 120,000 steps", BOX_SK_24),
+    _lamp_experiment(
+        "box_external",
+        "Box pushing toward the light, each robot paid the papers' own measure",
+        "papers' measure",
+        BOX_EXTERNAL,
+        {
+            "24 lanes, 120,000 steps": BOX_EXTERNAL_24,
+            "SK f reward": BOX_SK,
+            "SK f reward, 24 lanes, 120,000 steps": BOX_SK_24,
         },
-        metrics={
-            **LAMP_RESULT_METRICS,
-            "mean_performance": "internal: PGTA energy (the condition's measure, integrated)",
-        },
-        plots=("external_pushed_per_robot_min", "mean_performance"),
-        comment=BOX_EXTERNAL_COMMENT,
+        BOX_EXTERNAL_COMMENT,
+        paid="measure",
     ),
     Experiment(
         name="straight_line",
