@@ -115,8 +115,8 @@ def place_robots(
         raise ConfigError(
             "robots.placement", "grid", "random in an arena with several start regions"
         )
-    # robots 0 .. ends[0] - 1 in the first region, and so on
-    ends = np.cumsum([n // len(boxes) + (k < n % len(boxes)) for k in range(len(boxes))])
+    # robots 0 .. block_end[0] - 1 in the first region, and so on
+    block_end = np.cumsum([n // len(boxes) + (k < n % len(boxes)) for k in range(len(boxes))])
     x0, y0 = min(b[0] for b in boxes), min(b[1] for b in boxes)
     x1, y1 = max(b[2] for b in boxes), max(b[3] for b in boxes)
     cell = 2 * r + margin
@@ -140,7 +140,7 @@ def place_robots(
                 break
             spacing *= 0.95
     else:
-        for (rx0, ry0, rx1, ry1), end in zip(boxes, ends, strict=True):
+        for (rx0, ry0, rx1, ry1), end in zip(boxes, block_end, strict=True):
             for _ in range(400):
                 if have >= end:
                     break

@@ -488,6 +488,7 @@ class Lamps:
         self.lit = 1  # index of the lit lamp: 0 near end (x = 0), 1 far end
         self.credit = cfg.task.fitness if cfg.task.fitness.endswith("_external") else ""
         self.dist = np.zeros(0)  # each box's distance to its lane's robot (global_external)
+        self.owner = np.zeros(0, dtype=np.intp)  # each box's robot (its lane's)
         self.stride = cfg.robot.max_speed * cfg.run.dt  # m a robot drives in a step
         self.lanes = cfg.task.lanes
         self.toward = np.zeros(0)
@@ -508,15 +509,14 @@ class Lamps:
         self.delivered = np.zeros(m, dtype=np.int64)
         self.wrong = np.zeros(m, dtype=np.int64)
         self.bands = _bands(world)
+        per = max(1, m // max(1, world.n))  # robot k owns the boxes of block k
+        self.owner = np.minimum(np.arange(m) // per, world.n - 1)
         self.dist = self._distances(world)
         self._light(1)
 
     def _distances(self, world: World) -> np.ndarray:
-        """(M,) each box's centre distance to the robot of its lane (robot k, boxes of
-        block k)."""
-        per = max(1, world.obj_pos.shape[0] // max(1, world.n))
-        owner = np.minimum(np.arange(world.obj_pos.shape[0]) // per, world.n - 1)
-        return np.hypot(*(world.obj_pos - world.pos[owner]).T)
+        """(M,) each box's centre distance to the robot of its lane (:attr:`owner`)."""
+        return np.hypot(*(world.obj_pos - world.pos[self.owner]).T)
 
     def _light(self, lit: int) -> None:
         self.lit = lit
