@@ -1,0 +1,334 @@
+"""A central GA on the box lanes, as a control: ``python docs/make_box_central.py``
+writes docs/box-central.md.
+
+Every box-pushing row of docs/results.md is "not reproduced", even when each robot is
+paid the papers' own measure (``task.fitness = local_external``, results.md's
+``box_external``). That leaves two explanations: PGTA's selection (local, noisy,
+asynchronous) does not find pushing, or these robots (their sensors, their perceptron,
+their bodies against a 0.1-m box) cannot be made to push toward the lit lamp by any
+search of that size. This script tells them apart with the search the papers used:
+a central generational GA, not embodied evolution, on the same world.
+
+The world is the 24-lane condition of ``box_external`` (one robot and one box per lane,
+two lamps lit in turn for 30 s each, boxes that reappear in the middle), with no gene
+exchange; this script does the selection. The 24 robots are the population. A
+generation is 600 steps (60 s: each lamp lit once); a robot's fitness is the distance
+its own box moved toward the lamp lit at the time during the generation (the papers'
+local external fitness, summed). The :data:`ELITE` best keep their genomes (and are
+measured again in the next generation); each of the others gets a copy of one of them,
+picked uniformly, with every gene mutated as PGTA mutates (Gaussian, sd
+``mutation.sigma`` of the half range, clipped). 120,000 steps are 200 generations,
+4,800 evaluations: the robot time of the PGTA condition, and the order of a small GA's
+budget (Sprinkhuizen-Kuyper et al. evaluated 30 genomes for 100 generations). Two modes
+(:data:`MODES`): ``continuing`` keeps one world, so robots and boxes stay where they
+are between generations as in PGTA's runs (only the selection differs); ``trials``
+builds a fresh world each generation, so every genome starts its trial behind its box,
+as in the papers' trials.
+
+Measured, over ``--seeds`` seeds (``run.seed`` 1..N; the GA's draws from its own
+generator of that seed):
+
+- the population's box travel toward the lit lamp in m per robot-minute, per
+  generation, and its mean over the last 10 % of the run (what results.md reports for
+  PGTA: 0.006 [-0.003, 0.014] there, no exchange 0.000 [-0.001, 0.001]);
+- frozen, in a fresh world of the same layout for :data:`FROZEN` steps: the final
+  elites (tiled over the lanes), the fresh world's random genomes, and the light-only
+  Braitenberg vehicle.
+
+The rule, stated before the runs, for each mode: the GA **finds pushing** when, over the seeds, the
+95 % interval of its last-10 % box travel is above 0 and the frozen elites' interval is
+above the random genomes' (intervals apart); it **finds a pusher as good as the
+vehicle** when the frozen elites' interval is also not below the light-only vehicle's.
+
+``--quick`` runs two seeds of 6,000 steps (frozen for 1,200) into a temporary folder
+(the test suite's smoke run); a run is a JSON file ``<mode>/s<seed>.json`` in ``--work``
+(default runs/box-central), and an interrupted invocation continues where it stopped.
+Two worker processes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import page_cli
+
+from embodied.sweep import mean_ci
+
+GENERATION = 600  # steps: each lamp lit once (task.switch = 30 s at dt = 0.1 s)
+ELITE = 6
+FROZEN = 12_000  # steps of each frozen evaluation
+STEPS = 120_000
+QUICK_STEPS = 6_000
+QUICK_FROZEN = 1_200
+WORLD = {
+    "task.lamps": "alternate",
+    "task.boxes": 1,
+    "task.respawn": True,
+    "task.width": 0.3,
+    "task.lanes": 24,
+    "robots.count": 24,
+    "task.switch": 30.0,
+    "task.fitness": "local_external",
+    "exchange.line_of_sight": False,
+    "exchange.range": 2.0,
+    "exchange.protocol": "none",
+}
+MODES = {
+    "continuing": "one world throughout, as PGTA's runs; robots and boxes stay where they "
+    "are between generations",
+    "trials": "each generation a fresh world (a new placement from the seed and the "
+    "generation): every genome starts its trial between the near wall and its box, "
+    "the far lamp lit, as in the papers' trials",
+}
+VEHICLE = {"controller.kind": "braitenberg", "controller.inputs": ["light"]}
+
+
+def _lane_travel(world: Any) -> np.ndarray:
+    """(lanes,) metres each lane's boxes have moved toward the lit lamp so far."""
+    from scenarios.box_pushing import _lamps
+
+    lp = _lamps(world)
+    return lp.toward.reshape(lp.lanes, -1).sum(axis=1)
+
+
+def _per_robot_min(metres: float, world: Any, steps: int) -> float:
+    return metres / (world.n * steps * world.dt / 60.0)
+
+
+def _trial_seed(seed: int, generation: int) -> int:
+    return int(np.random.SeedSequence([seed, generation]).generate_state(1)[0])
+
+
+def evolve(seed: int, steps: int, frozen: int, mode: str) -> dict[str, Any]:
+    """One GA run of ``steps`` steps in ``mode`` (:data:`MODES`) and its frozen
+    evaluations of ``frozen`` steps (see the module docstring)."""
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario("box_pushing")
+    cfg = sc.config({**WORLD, "run.seed": seed})
+    w = sc.world(cfg)
+    rng = np.random.default_rng([seed, 2000])
+    lo, hi = w.genome_kind.lower, w.genome_kind.upper
+    sd = cfg.mutation.sigma * 0.5 * (hi - lo)
+    genomes = w.genome.copy()
+    pop_travel, elite_travel = [], []
+    for g in range(steps // GENERATION):
+        if mode == "trials":
+            w = sc.world(cfg.replace(**{"run.seed": _trial_seed(seed, g)}))
+        w.set_genomes(genomes)
+        before = _lane_travel(w)
+        for _ in range(GENERATION):
+            w.step()
+        fit = _lane_travel(w) - before
+        order = np.argsort(-fit, kind="stable")
+        elite = order[:ELITE]
+        pop_travel.append(_per_robot_min(float(fit.sum()), w, GENERATION))
+        elite_travel.append(float(fit[elite].mean()) / (GENERATION * w.dt / 60.0))
+        final = genomes[elite].copy()
+        rest = order[ELITE:]
+        parents = genomes[rng.choice(elite, size=len(rest))]
+        genomes[rest] = np.clip(parents + sd * rng.standard_normal(parents.shape), lo, hi)
+    fresh = {**WORLD, "run.seed": seed + 10_000}
+    return {
+        "seed": seed,
+        "mode": mode,
+        "steps": steps,
+        "frozen_steps": frozen,
+        "dt": w.dt,
+        "population": pop_travel,
+        "elites": elite_travel,
+        "frozen_elites": _frozen(sc.config(fresh), final, frozen),
+        "frozen_random": _frozen(sc.config(fresh), None, frozen),
+        "frozen_vehicle": _frozen(sc.config({**fresh, **VEHICLE}), None, frozen),
+        "genomes": final.tolist(),
+    }
+
+
+def _frozen(cfg: Any, genomes: np.ndarray | None, steps: int) -> float:
+    """Box travel toward the lit lamp (m per robot-minute) over ``steps`` steps of a fresh
+    world, with ``genomes`` tiled over its robots (None: its own)."""
+    from embodied.scenario import get_scenario
+
+    w = get_scenario("box_pushing").world(cfg)
+    if genomes is not None:
+        w.set_genomes(genomes[np.arange(w.n) % len(genomes)])
+    w.run(steps)
+    return _per_robot_min(float(_lane_travel(w).sum()), w, steps)
+
+
+def _job(args: tuple[int, int, int, str, str]) -> str:
+    seed, steps, frozen, mode, path = args
+    Path(path).write_text(json.dumps(evolve(seed, steps, frozen, mode)))
+    return path
+
+
+def run_all(work: Path, seeds: int, steps: int, frozen: int) -> None:
+    """The missing (mode, seed) runs, two at a time."""
+    todo = []
+    for mode in MODES:
+        (work / mode).mkdir(parents=True, exist_ok=True)
+        for s in range(1, seeds + 1):
+            path = work / mode / f"s{s:02d}.json"
+            if not path.exists():
+                todo.append((s, steps, frozen, mode, str(path)))
+    if not todo:
+        return
+    with multiprocessing.get_context("spawn").Pool(min(2, len(todo))) as pool:
+        for path in pool.imap_unordered(_job, todo):
+            print(f"wrote {path}", flush=True)
+
+
+def collect(work: Path) -> dict[str, list[dict[str, Any]]]:
+    return {
+        m: [json.loads(p.read_text()) for p in sorted((work / m).glob("s*.json"))] for m in MODES
+    }
+
+
+def _end(values: list[float]) -> float:
+    k = max(1, len(values) // 10)
+    return float(np.mean(values[-k:]))
+
+
+def _fmt(c: tuple[float, float, float]) -> str:
+    return "n/a" if math.isnan(c[0]) else f"{c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}]"
+
+
+ROWS = {
+    "start": "population, first generation",
+    "end": "population, end",
+    "elites_end": f"the {ELITE} best of each generation, end",
+    "frozen_elites": "final elites, frozen in a fresh world",
+    "frozen_random": "random genomes, frozen",
+    "frozen_vehicle": "light-only vehicle",
+}
+
+
+def summary(runs: list[dict[str, Any]]) -> dict[str, tuple[float, float, float]]:
+    return {
+        "start": mean_ci([r["population"][0] for r in runs]),
+        "end": mean_ci([_end(r["population"]) for r in runs]),
+        "elites_end": mean_ci([_end(r["elites"]) for r in runs]),
+        "frozen_elites": mean_ci([r["frozen_elites"] for r in runs]),
+        "frozen_random": mean_ci([r["frozen_random"] for r in runs]),
+        "frozen_vehicle": mean_ci([r["frozen_vehicle"] for r in runs]),
+    }
+
+
+def verdict(s: dict[str, tuple[float, float, float]]) -> str:
+    """The module docstring's rule, from the intervals."""
+    if math.isnan(s["end"][0]):
+        return "not run"
+    found = s["end"][1] > 0 and s["frozen_elites"][1] > s["frozen_random"][2]
+    if not found:
+        return "the GA does not find pushing"
+    if s["frozen_elites"][2] >= s["frozen_vehicle"][1]:
+        return "the GA finds pushing, as good as the light-only vehicle's or better"
+    return "the GA finds pushing, but less than the light-only vehicle's"
+
+
+def figure(data: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    """Population and elite box travel per generation, per mode: mean and 95 % band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(MODES), figsize=(11, 4), sharey=True)
+    for ax, (mode, runs) in zip(axes, data.items(), strict=True):
+        ax.axhline(0.0, color="grey", lw=0.8)
+        ax.set_title(f"{mode}: {MODES[mode]}", fontsize=9)
+        ax.set_xlabel("simulated time (min)")
+        if not runs:
+            continue
+        k = min(len(r["population"]) for r in runs)
+        minutes = np.arange(1, k + 1) * GENERATION * runs[0]["dt"] / 60.0
+        for key, label in (("population", "all 24 robots"), ("elites", f"the {ELITE} best")):
+            ci = np.array([mean_ci([r[key][j] for r in runs]) for j in range(k)])
+            ax.plot(minutes, ci[:, 0], label=f"{label} ({len(runs)} seeds)")
+            ax.fill_between(minutes, ci[:, 1], ci[:, 2], alpha=0.2)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("box travel toward the lit lamp\n(m per robot-minute, per generation)")
+    fig.suptitle("central GA on the 24 box lanes (a control, not embodied evolution)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def page(data: dict[str, list[dict[str, Any]]], fig_name: str) -> str:
+    s = {m: summary(runs) for m, runs in data.items()}
+    some = next(runs for runs in data.values() if runs)
+    steps, frozen = some[0]["steps"], some[0]["frozen_steps"]
+    head = " | ".join(f"{m} ({len(data[m])} seeds)" for m in MODES)
+    table = "\n".join(
+        f"| {label} | " + " | ".join(_fmt(s[m][key]) for m in MODES) + " |"
+        for key, label in ROWS.items()
+    )
+    verdicts = "\n".join(f"- **{m}: {verdict(s[m])}.**" for m in MODES)
+    seeds = "\n\n".join(
+        f"{m}:\n\n| seed | first generation | end | best {ELITE}, end | frozen elites | "
+        "frozen random | vehicle |\n|---|---|---|---|---|---|---|\n"
+        + "\n".join(
+            f"| {r['seed']} | {r['population'][0]:.3f} | {_end(r['population']):.3f} | "
+            f"{_end(r['elites']):.3f} | {r['frozen_elites']:.3f} | "
+            f"{r['frozen_random']:.3f} | {r['frozen_vehicle']:.3f} |"
+            for r in data[m]
+        )
+        for m in MODES
+    )
+    modes = "\n".join(f"- **{m}**: {text}." for m, text in MODES.items())
+    return f"""# A central GA on the box lanes (a control)
+
+Written by `python docs/make_box_central.py`; the method and the rule, stated before
+the runs, are in that script's docstring. This is not embodied evolution: one
+selection over all robots, in generations. It asks whether these robots can be made
+to push boxes toward the lit lamp at all, by the search the papers used, in the
+layout where results.md's `box_external` row (PGTA paid the same measure) failed.
+
+{steps:,} steps a run ({steps // GENERATION} generations of {GENERATION} steps, 24
+robots, the {ELITE} best kept), in two modes:
+
+{modes}
+
+Box travel toward the lit lamp, m per robot-minute; "end" is the mean over the last
+10 % of the generations; frozen evaluations run {frozen:,} steps.
+
+| | {head} |
+|---|---|---|
+{table}
+
+For comparison (docs/results.md, `box_external`, the same layout, 10 seeds): PGTA paid
+this measure 0.006 [-0.003, 0.014], no exchange 0.000 [-0.001, 0.001].
+
+{verdicts}
+
+![{fig_name}](figures/{fig_name})
+
+{seeds}
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = page_cli.parser(__doc__ or "", "box-central", "run", "runs/box-central")
+    a = ap.parse_args(argv)
+    seeds = page_cli.settle(ap, a, "box-central")
+    with page_cli.work_folder(a, "runs/box-central") as work:
+        if not a.report_only:
+            run_all(work, seeds, *((QUICK_STEPS, QUICK_FROZEN) if a.quick else (STEPS, FROZEN)))
+        runs = collect(work)
+        if not runs:
+            ap.error(f"no runs in {work}")
+        fig_name = "box-central-quick.png" if a.quick else "box-central.png"
+        figure(runs, a.out.parent / "figures" / fig_name)
+        page_cli.write_page(a.out, page(runs, fig_name))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
