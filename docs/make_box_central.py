@@ -19,11 +19,15 @@ measured again in the next generation); each of the others gets a copy of one of
 picked uniformly, with every gene mutated as PGTA mutates (Gaussian, sd
 ``mutation.sigma`` of the half range, clipped). 120,000 steps are 200 generations,
 4,800 evaluations: the robot time of the PGTA condition, and the order of a small GA's
-budget (Sprinkhuizen-Kuyper et al. evaluated 30 genomes for 100 generations). Two modes
+budget (Sprinkhuizen-Kuyper et al. evaluated 30 genomes for 100 generations). Three modes
 (:data:`MODES`): ``continuing`` keeps one world, so robots and boxes stay where they
 are between generations as in PGTA's runs (only the selection differs); ``trials``
 builds a fresh world each generation, so every genome starts its trial behind its box,
-as in the papers' trials.
+as in the papers' trials; ``trials-f`` is ``trials`` with Sprinkhuizen-Kuyper et al.'s
+global fitness f (the box's travel toward the lit lamp minus half the robot's distance
+to its box at the end), which also pays a robot for ending near its box. The third
+mode was added after the ``continuing`` runs had found nothing, before the ``trials``
+runs had ended; its rule is the same.
 
 Measured, over ``--seeds`` seeds (``run.seed`` 1..N; the GA's draws from its own
 generator of that seed):
@@ -85,6 +89,9 @@ MODES = {
     "trials": "each generation a fresh world (a new placement from the seed and the "
     "generation): every genome starts its trial between the near wall and its box, "
     "the far lamp lit, as in the papers' trials",
+    "trials-f": "as trials, the fitness Sprinkhuizen-Kuyper et al.'s f: the box's travel "
+    "toward the lit lamp minus half the robot's distance to its box at the trial's end "
+    "(added after the continuing mode had found nothing, before the trials had ended)",
 }
 VEHICLE = {"controller.kind": "braitenberg", "controller.inputs": ["light"]}
 
@@ -97,12 +104,40 @@ def _lane_travel(world: Any) -> np.ndarray:
     return lp.toward.reshape(lp.lanes, -1).sum(axis=1)
 
 
+def _lane_gap(world: Any) -> np.ndarray:
+    """(lanes,) each robot's centre distance to its lane's nearest box."""
+    from scenarios.box_pushing import _lamps
+
+    lp = _lamps(world)
+    d = np.hypot(*(world.obj_pos - world.pos[lp.owner]).T)
+    return d.reshape(lp.lanes, -1).min(axis=1)
+
+
 def _per_robot_min(metres: float, world: Any, steps: int) -> float:
     return metres / (world.n * steps * world.dt / 60.0)
 
 
 def _trial_seed(seed: int, generation: int) -> int:
     return int(np.random.SeedSequence([seed, generation]).generate_state(1)[0])
+
+
+def select(
+    genomes: np.ndarray,
+    fit: np.ndarray,
+    rng: np.random.Generator,
+    sd: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> np.ndarray:
+    """The next generation: the :data:`ELITE` fittest rows unchanged (ties to the lower
+    index), every other row a copy of one of them picked uniformly, each gene plus a
+    Gaussian of sd ``sd``, clipped to [lo, hi]."""
+    order = np.argsort(-fit, kind="stable")
+    elite, rest = order[:ELITE], order[ELITE:]
+    out = genomes.copy()
+    parents = genomes[rng.choice(elite, size=len(rest))]
+    out[rest] = np.clip(parents + sd * rng.standard_normal(parents.shape), lo, hi)
+    return out
 
 
 def evolve(seed: int, steps: int, frozen: int, mode: str) -> dict[str, Any]:
@@ -119,21 +154,19 @@ def evolve(seed: int, steps: int, frozen: int, mode: str) -> dict[str, Any]:
     genomes = w.genome.copy()
     pop_travel, elite_travel = [], []
     for g in range(steps // GENERATION):
-        if mode == "trials":
+        if mode != "continuing":
             w = sc.world(cfg.replace(**{"run.seed": _trial_seed(seed, g)}))
         w.set_genomes(genomes)
         before = _lane_travel(w)
         for _ in range(GENERATION):
             w.step()
-        fit = _lane_travel(w) - before
-        order = np.argsort(-fit, kind="stable")
-        elite = order[:ELITE]
-        pop_travel.append(_per_robot_min(float(fit.sum()), w, GENERATION))
-        elite_travel.append(float(fit[elite].mean()) / (GENERATION * w.dt / 60.0))
+        travel = _lane_travel(w) - before
+        fit = travel - 0.5 * _lane_gap(w) if mode == "trials-f" else travel
+        elite = np.argsort(-fit, kind="stable")[:ELITE]
+        pop_travel.append(_per_robot_min(float(travel.sum()), w, GENERATION))
+        elite_travel.append(float(travel[elite].mean()) / (GENERATION * w.dt / 60.0))
         final = genomes[elite].copy()
-        rest = order[ELITE:]
-        parents = genomes[rng.choice(elite, size=len(rest))]
-        genomes[rest] = np.clip(parents + sd * rng.standard_normal(parents.shape), lo, hi)
+        genomes = select(genomes, fit, rng, sd, lo, hi)
     fresh = {**WORLD, "run.seed": seed + 10_000}
     return {
         "seed": seed,
@@ -239,7 +272,7 @@ def figure(data: dict[str, list[dict[str, Any]]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(MODES), figsize=(11, 4), sharey=True)
+    fig, axes = plt.subplots(1, len(MODES), figsize=(5 * len(MODES), 4), sharey=True)
     for ax, (mode, runs) in zip(axes, data.items(), strict=True):
         ax.axhline(0.0, color="grey", lw=0.8)
         ax.set_title(f"{mode}: {MODES[mode]}", fontsize=9)
@@ -266,6 +299,7 @@ def page(data: dict[str, list[dict[str, Any]]], fig_name: str) -> str:
     some = next(runs for runs in data.values() if runs)
     steps, frozen = some[0]["steps"], some[0]["frozen_steps"]
     head = " | ".join(f"{m} ({len(data[m])} seeds)" for m in MODES)
+    rule = "|---" * (len(MODES) + 1) + "|"
     table = "\n".join(
         f"| {label} | " + " | ".join(_fmt(s[m][key]) for m in MODES) + " |"
         for key, label in ROWS.items()
@@ -292,7 +326,7 @@ to push boxes toward the lit lamp at all, by the search the papers used, in the
 layout where results.md's `box_external` row (PGTA paid the same measure) failed.
 
 {steps:,} steps a run ({steps // GENERATION} generations of {GENERATION} steps, 24
-robots, the {ELITE} best kept), in two modes:
+robots, the {ELITE} best kept), in {len(MODES)} modes:
 
 {modes}
 
@@ -300,7 +334,7 @@ Box travel toward the lit lamp, m per robot-minute; "end" is the mean over the l
 10 % of the generations; frozen evaluations run {frozen:,} steps.
 
 | | {head} |
-|---|---|---|
+{rule}
 {table}
 
 For comparison (docs/results.md, `box_external`, the same layout, 10 seeds): PGTA paid
