@@ -343,6 +343,25 @@ BOX_SK = dict(LAMP_CELLS["lanes, SK f reward, net 0.01, k 4, 30-s lamps"])
 BOX_SK_24 = dict(
     LAMP_CELLS["lanes, SK f reward, net 0.0025, k 4, 30-s lamps, 24 lanes, 120,000 steps"]
 )
+# the two 24-lane picks above, in episodes of 60 s (task.episode): the trial structure
+# under which a central GA found pushing (docs/box-central.md), stated before these runs
+BOX_EPISODES = {**BOX_EXTERNAL_24, "task.episode": 60.0}
+BOX_EPISODES_SK = {**BOX_SK_24, "task.episode": 60.0}
+BOX_EPISODES_COMMENT = """
+A central generational GA on the 24 lanes, paid the same measure as the section above,
+finds pushing when each generation is a trial from a fresh start (every robot between
+the near wall and its box, the far lamp lit) and finds nothing when the world runs on
+([box-central.md](box-central.md)). Here PGTA gets the same trials: `task.episode = 60`
+puts every box back at its start place and every robot at a fresh place of its start
+region once a minute (the far lamp lit again), while genomes and energies carry on, as
+if an experimenter reset the arena between trials. The conditions are the two 24-lane
+PGTA conditions of the section above (the papers' measure asking a net 0.0025, and the
+SK f reward), unchanged but for the episodes, 120,000 steps (2,000 episodes), stated
+before these runs. The verdict asks what the lanes' row asks, box travel toward the lit
+lamp above 0 and above no exchange, intervals apart, of the better of the two.
+"""
+
+
 BOX_EXTERNAL_COMMENT = """
 Every reward above is one a robot can sense. Lee et al. and Sprinkhuizen-Kuyper et al.
 scored a robot by what its box did, measured from outside. Here each robot is paid that
@@ -987,6 +1006,15 @@ robot-sensible rewards drives it.
             "SK f reward, 24 lanes, 120,000 steps": BOX_SK_24,
         },
         BOX_EXTERNAL_COMMENT,
+        paid="measure",
+    ),
+    _lamp_experiment(
+        "box_episodes",
+        "Box pushing toward the light, in episodes as the papers' trials",
+        "episodes",
+        BOX_EPISODES,
+        {"SK f reward": BOX_EPISODES_SK},
+        BOX_EPISODES_COMMENT,
         paid="measure",
     ),
     Experiment(
@@ -1884,6 +1912,15 @@ CLAIMS = [
             "papers' measure",
             ("24 lanes, 120,000 steps", "SK f reward", "SK f reward, 24 lanes, 120,000 steps"),
         ),
+    ),
+    Claim(
+        "the same, in episodes that start over as the papers' trials did",
+        "box_episodes",
+        "the 24 lanes of the row above, for 120,000 steps, with task.episode = 60: every "
+        "minute each box goes back to its start place and each robot to a fresh place of "
+        "its start region, the far lamp lit, genomes and energies carry on; the papers' "
+        "measure (a net 0.0025 asked) and the SK f reward",
+        _judge_lamps("episodes", ("SK f reward",)),
     ),
 ]
 

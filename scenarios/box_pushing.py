@@ -118,9 +118,17 @@ only when messages need no line of sight (``exchange.line_of_sight = false``, wi
 rewards that pay nothing for driving mostly by trailing or pushing each other
 (docs/box_reward_sources.py); in lanes there is no robot ahead to follow.
 
+Episodes (``task.episode``, seconds, 0 by default; two lamps only, a whole number of
+lamp cycles): the arena starts over every episode, as the originals' trials did: every
+box back at rest at its start place, every robot at rest at a fresh pose of the start
+region (drawn from the ``task`` stream, as the first placement), the far lamp lit.
+Genomes, energies and the measures carry on; only the scene is reset. A central GA
+found pushing on the lanes with such trials and nothing without them
+(docs/box-central.md).
+
 How this differs from the originals: a single robot and one box, evaluated in trials;
 here 6 robots share the corridor (or each has its lane), one or several boxes, and gene
-transfer (PGTA).
+transfer (PGTA), in one run that never starts over unless ``task.episode`` is set.
 """
 
 from __future__ import annotations
@@ -134,7 +142,9 @@ import numpy as np
 from embodied import Arena, Light, MovableBox, Rect, Wall
 from embodied.cli import scenario_main
 from embodied.config import Config, ConfigError, param
+from embodied.geometry import heading_cos_sin
 from embodied.performance import Percepts
+from embodied.placement import place_robots
 from embodied.scenario import Evaluator, Scenario
 from embodied.world import InputGroup, World
 
@@ -191,6 +201,15 @@ class Task:
         doc="parallel copies of the corridor side by side, walled apart along their "
         "length, one robot each (robots.count = lanes), each with task.boxes boxes and "
         "its own lamps; genes pass between lanes only with exchange.line_of_sight false",
+    )
+    episode: float = param(
+        0.0,
+        unit="s",
+        lo=0.0,
+        doc="with task.lamps = alternate, every this many seconds (a whole number of lamp "
+        "cycles) the arena starts over: boxes back at their start places, robots at "
+        "fresh places of the start region, the far lamp lit; genomes and energies carry "
+        "on (0: never)",
     )
 
 
@@ -266,10 +285,31 @@ def _box_places(t: Task, count: int, length: float, width: float) -> list[tuple[
     return places
 
 
+def _check_episode(cfg: Config) -> None:
+    """Refuse episodes without two lamps, or that would not start with the far lamp lit."""
+    t = cfg.task
+    if t.episode <= 0:
+        return
+    if t.lamps != "alternate":
+        raise ConfigError(
+            "task.episode", t.episode, "0 with task.lamps = one (episodes restart the lamps)"
+        )
+    period = max(1, round(t.switch / cfg.run.dt))
+    steps = round(t.episode / cfg.run.dt)
+    if steps < 1 or steps % (2 * period):
+        raise ConfigError(
+            "task.episode",
+            t.episode,
+            f"0 or a whole multiple of 2 x task.switch ({2 * period * cfg.run.dt:g} s), so "
+            "that every episode starts with the far lamp lit",
+        )
+
+
 def arena(cfg: Config) -> Arena:
     t = cfg.task
     _refuse_external(t)
     _check_layout(t)
+    _check_episode(cfg)
     if t.lamps == "alternate" and t.respawn and t.goal >= MIDDLE[0] * t.length:
         raise ConfigError(
             "task.goal",
@@ -480,6 +520,7 @@ class Lamps:
         self.inputs: dict[str, InputGroup] = {}
         self.cfg = cfg
         self.period = max(1, round(cfg.task.switch / cfg.run.dt))  # steps per lamp
+        self.episode = round(cfg.task.episode / cfg.run.dt)  # steps per episode (0: none)
         self.respawn, self.goal = cfg.task.respawn, cfg.task.goal
         self.half = cfg.task.box_size / 2
         self.clear = cfg.robot.radius + cfg.task.box_size * 0.75
@@ -548,12 +589,34 @@ class Lamps:
             world.reward[:] = 0.5 * (1.0 + world.reward)
         if self.respawn:
             self._deliver(world)
+        if self.episode and (world.step_index + 1) % self.episode == 0:
+            self._start_over(world)
         if self.credit == "global_external":
-            self.dist = self._distances(world)  # after a box reappeared
+            self.dist = self._distances(world)  # after a box reappeared or a new episode
         self.prev[:] = world.obj_pos[:, 0]
         lit = 1 - ((world.step_index + 1) // self.period) % 2  # the lamp of the next step
         if lit != self.lit:
             self._light(lit)
+
+    def _start_over(self, world: World) -> None:
+        """A new episode (``task.episode``): every box at rest at its start place, every
+        robot at rest at a fresh start pose (:func:`place_robots`, drawn from the
+        ``task`` stream), as the run began; the step index puts the far lamp on."""
+        world.physics.flush()
+        for j in range(len(world.obj_pos)):
+            _put(world, j, *world.obj_start[j])
+        pos, heading = place_robots(world.arena, world.cfg, world.streams["task"])
+        for i, body in enumerate(world.physics.robot_bodies):
+            body.position = (float(pos[i, 0]), float(pos[i, 1]))
+            body.angle = float(heading[i])
+            body.velocity = (0.0, 0.0)
+            body.angular_velocity = 0.0
+        world.pos[:] = pos
+        world.heading[:] = heading
+        world.vel[:] = 0.0
+        world.angvel[:] = 0.0
+        heading_cos_sin(world.heading, world.heading_cs)
+        world.scene.update(world.pos, world.obj_pos, world.obj_angle)
 
     def _deliver(self, world: World) -> None:
         x = world.obj_pos[:, 0]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -357,6 +358,65 @@ def test_box_pushing_global_external_resumes_bit_for_bit(tmp_path):
     assert (tmp_path / "whole" / "metrics.csv").read_text() == (
         tmp_path / "part" / "metrics.csv"
     ).read_text()
+
+
+def test_box_pushing_episodes_start_the_arena_over_and_nothing_else():
+    """task.episode: at each episode's first step every box is at rest at its start
+    place, every robot at rest at a fresh place of its lane's start region, the far lamp
+    lit; between episodes nothing is put back; genomes and energies carry on."""
+    from scenarios.box_pushing import _lamps
+
+    sc = get_scenario("box_pushing")
+    cfg = sc.config({**LANES, "task.switch": 5.0, "task.episode": 10.0, "run.seed": 4})
+    w = sc.world(cfg)
+    start_pos, start_box = w.pos.copy(), w.obj_pos.copy()
+    w.run(99)
+    assert np.abs(w.obj_pos - start_box).max() > 1e-3 or np.abs(w.pos - start_pos).max() > 0.05
+    assert _lamps(w).lit == 0  # the near lamp for steps 50 to 99
+    genome = w.genome.copy()
+    w.performance[:] = 0.5
+    w.step()
+    assert w.step_index == 100 and _lamps(w).lit == 1
+    assert np.array_equal(w.obj_pos, start_box) and np.all(w.obj_angle == 0.0)
+    assert np.all(w.vel == 0.0) and np.all(w.angvel == 0.0)
+    body = np.array([b.position for b in w.physics.robot_bodies])
+    assert np.allclose(body, w.pos) and not np.allclose(w.pos, start_pos)
+    bands = w.arena.meta["lanes"]
+    r = cfg.robot.radius
+    for k, (y0, y1) in enumerate(bands):
+        assert y0 + r - 1e-9 <= w.pos[k, 1] <= y1 - r + 1e-9
+        assert w.pos[k, 0] <= 0.3 * cfg.task.length
+    assert np.array_equal(w.genome, genome)
+    assert np.all(w.performance > 0.4)  # one step's update, not a reset
+    moved = w.obj_pos.copy()
+    w.run(50)
+    assert not np.array_equal(w.obj_pos, moved) or not np.array_equal(w.pos, body)
+
+
+def test_box_pushing_episodes_refuse_what_they_cannot_restart():
+    sc = get_scenario("box_pushing")
+    for bad, allowed in (
+        ({"task.switch": 30.0, "task.episode": 45.0}, "whole multiple of 2 x task.switch (60 s)"),
+        ({"task.lamps": "one", "task.episode": 60.0}, "0 with task.lamps = one"),
+    ):
+        with pytest.raises(ConfigError, match=re.escape(allowed)):
+            sc.world(sc.config({**LANES, **bad}))
+
+
+def test_box_pushing_episodes_resume_bit_for_bit(tmp_path):
+    from embodied.checkpoint import load_checkpoint
+    from embodied.runner import RunOptions, run_scenario
+
+    sc = get_scenario("box_pushing")
+    cfg = sc.config({**LANES, "task.switch": 5.0, "task.episode": 10.0, "run.steps": 260})
+    opts = {"no_rrd": True, "quiet": True}
+    whole = run_scenario(sc, cfg, RunOptions(out=tmp_path / "whole", **opts))
+    part = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", max_steps=150, **opts))
+    again = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", resume=True, **opts))
+    assert whole.exit_code == part.exit_code == again.exit_code == 0
+    _, a = load_checkpoint(tmp_path / "whole")
+    _, b = load_checkpoint(tmp_path / "part")
+    assert a["state_hash"] == b["state_hash"]
 
 
 def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
