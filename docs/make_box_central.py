@@ -39,12 +39,17 @@ generator of that seed):
   elites (tiled over the lanes), the fresh world's random genomes, and the light-only
   Braitenberg vehicle.
 
+The same three frozen evaluations again in a world that starts over every 60 s
+(``task.episode = 60``, a generation's trial each minute) were added after the runs had
+ended; ``--report-only`` does not compute them, a run without ``--report-only`` adds
+them to the files that lack them, from their stored genomes.
+
 The rule, stated before the runs, for each mode: the GA **finds pushing** when, over the seeds, the
 95 % interval of its last-10 % box travel is above 0 and the frozen elites' interval is
 above the random genomes' (intervals apart); it **finds a pusher as good as the
 vehicle** when the frozen elites' interval is also not below the light-only vehicle's.
 
-``--quick`` runs two seeds of 6,000 steps (frozen for 1,200) into a temporary folder
+``--quick`` runs two seeds of 3,000 steps (frozen for 600) into a temporary folder
 (the test suite's smoke run); a run is a JSON file ``<mode>/s<seed>.json`` in ``--work``
 (default runs/box-central), and an interrupted invocation continues where it stopped.
 Two worker processes.
@@ -60,16 +65,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import page_cli
 
 from embodied.sweep import mean_ci
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import page_cli
+
 GENERATION = 600  # steps: each lamp lit once (task.switch = 30 s at dt = 0.1 s)
+EPISODE = 60.0  # s: a generation, as task.episode
 ELITE = 6
 FROZEN = 12_000  # steps of each frozen evaluation
 STEPS = 120_000
-QUICK_STEPS = 6_000
-QUICK_FROZEN = 1_200
+QUICK_STEPS = 3_000
+QUICK_FROZEN = 600
 WORLD = {
     "task.lamps": "alternate",
     "task.boxes": 1,
@@ -92,6 +100,11 @@ MODES = {
     "trials-f": "as trials, the fitness Sprinkhuizen-Kuyper et al.'s f: the box's travel "
     "toward the lit lamp minus half the robot's distance to its box at the trial's end "
     "(added after the continuing mode had found nothing, before the trials had ended)",
+}
+TITLE = {
+    "continuing": "one world throughout",
+    "trials": "a fresh placement each generation",
+    "trials-f": "fresh placements, fitness f",
 }
 VEHICLE = {"controller.kind": "braitenberg", "controller.inputs": ["light"]}
 
@@ -180,7 +193,31 @@ def evolve(seed: int, steps: int, frozen: int, mode: str) -> dict[str, Any]:
         "frozen_random": _frozen(sc.config(fresh), None, frozen),
         "frozen_vehicle": _frozen(sc.config({**fresh, **VEHICLE}), None, frozen),
         "genomes": final.tolist(),
+        **_episodic(seed, final, frozen),
     }
+
+
+def _episodic(seed: int, genomes: np.ndarray, steps: int) -> dict[str, float]:
+    """The frozen evaluations again in a world that starts over every generation's
+    length (``task.episode``), as the ``trials`` modes' generations did."""
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario("box_pushing")
+    cfg = {**WORLD, "run.seed": seed + 10_000, "task.episode": EPISODE}
+    return {
+        "episodic_elites": _frozen(sc.config(cfg), genomes, steps),
+        "episodic_random": _frozen(sc.config(cfg), None, steps),
+        "episodic_vehicle": _frozen(sc.config({**cfg, **VEHICLE}), None, steps),
+    }
+
+
+def _complete(path: Path) -> None:
+    """Add the episodic evaluations (added after the first runs) to a run's file that
+    lacks them, from its stored genomes."""
+    run = json.loads(path.read_text())
+    if "episodic_elites" not in run:
+        run.update(_episodic(run["seed"], np.array(run["genomes"]), run["frozen_steps"]))
+        path.write_text(json.dumps(run))
 
 
 def _frozen(cfg: Any, genomes: np.ndarray | None, steps: int) -> float:
@@ -210,11 +247,12 @@ def run_all(work: Path, seeds: int, steps: int, frozen: int) -> None:
             path = work / mode / f"s{s:02d}.json"
             if not path.exists():
                 todo.append((s, steps, frozen, mode, str(path)))
-    if not todo:
-        return
-    with multiprocessing.get_context("spawn").Pool(min(2, len(todo))) as pool:
+    old = [p for m in MODES for p in sorted((work / m).glob("s*.json"))]
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
         for path in pool.imap_unordered(_job, todo):
             print(f"wrote {path}", flush=True)
+        for _ in pool.imap_unordered(_complete, old):
+            pass
 
 
 def collect(work: Path) -> dict[str, list[dict[str, Any]]]:
@@ -239,6 +277,9 @@ ROWS = {
     "frozen_elites": "final elites, frozen in a fresh world",
     "frozen_random": "random genomes, frozen",
     "frozen_vehicle": "light-only vehicle",
+    "episodic_elites": "final elites, frozen in a world of 60-s episodes",
+    "episodic_random": "random genomes, frozen, in 60-s episodes",
+    "episodic_vehicle": "light-only vehicle, in 60-s episodes",
 }
 
 
@@ -250,7 +291,11 @@ def summary(runs: list[dict[str, Any]]) -> dict[str, tuple[float, float, float]]
         "frozen_elites": mean_ci([r["frozen_elites"] for r in runs]),
         "frozen_random": mean_ci([r["frozen_random"] for r in runs]),
         "frozen_vehicle": mean_ci([r["frozen_vehicle"] for r in runs]),
+        **{k: mean_ci([r.get(k, math.nan) for r in runs]) for k in EPISODIC},
     }
+
+
+EPISODIC = ("episodic_elites", "episodic_random", "episodic_vehicle")
 
 
 def verdict(s: dict[str, tuple[float, float, float]]) -> str:
@@ -275,7 +320,7 @@ def figure(data: dict[str, list[dict[str, Any]]], path: Path) -> None:
     fig, axes = plt.subplots(1, len(MODES), figsize=(5 * len(MODES), 4), sharey=True)
     for ax, (mode, runs) in zip(axes, data.items(), strict=True):
         ax.axhline(0.0, color="grey", lw=0.8)
-        ax.set_title(f"{mode}: {MODES[mode]}", fontsize=9)
+        ax.set_title(f"{mode}: {TITLE[mode]}", fontsize=10)
         ax.set_xlabel("simulated time (min)")
         if not runs:
             continue
@@ -307,11 +352,12 @@ def page(data: dict[str, list[dict[str, Any]]], fig_name: str) -> str:
     verdicts = "\n".join(f"- **{m}: {verdict(s[m])}.**" for m in MODES)
     seeds = "\n\n".join(
         f"{m}:\n\n| seed | first generation | end | best {ELITE}, end | frozen elites | "
-        "frozen random | vehicle |\n|---|---|---|---|---|---|---|\n"
+        "frozen random | vehicle | elites, episodes |\n|---|---|---|---|---|---|---|---|\n"
         + "\n".join(
             f"| {r['seed']} | {r['population'][0]:.3f} | {_end(r['population']):.3f} | "
             f"{_end(r['elites']):.3f} | {r['frozen_elites']:.3f} | "
-            f"{r['frozen_random']:.3f} | {r['frozen_vehicle']:.3f} |"
+            f"{r['frozen_random']:.3f} | {r['frozen_vehicle']:.3f} | "
+            f"{r.get('episodic_elites', math.nan):.3f} |"
             for r in data[m]
         )
         for m in MODES

@@ -359,6 +359,37 @@ PGTA conditions of the section above (the papers' measure asking a net 0.0025, a
 SK f reward), unchanged but for the episodes, 120,000 steps (2,000 episodes), stated
 before these runs. The verdict asks what the lanes' row asks, box travel toward the lit
 lamp above 0 and above no exchange, intervals apart, of the better of the two.
+
+Reproduced, on the papers' measure. With episodes PGTA evolves pushing toward the lit
+lamp: the box travel rises over the run (the figure's curves are means over 50 rows,
+5,000 steps) to 0.072 [0.041, 0.103] m per robot-minute, against 0.008 [0.003, 0.012]
+without exchange, and the energy to 0.578 [0.418, 0.739] against 0.134. Nine of the ten runs
+end above the highest no-exchange run (0.017); the tenth ends at 0.006. It is the first box
+row where embodied evolution moves the boxes. It stays well short of the hand-made
+phototaxis: the light-only vehicle pushes 0.223 [0.210, 0.236], three times as much,
+because from every fresh start its drive toward the far lamp meets the box.
+
+The evolved populations hold up when frozen: the final genomes of each PGTA run, without
+exchange in fresh worlds (`embodied validate RUN --trials 2 --steps 12000 --seed 777`),
+push 0.067 [0.039, 0.096] m per robot-minute in episodes, against 0.012 [0.007, 0.017]
+for the no-exchange runs' genomes, which are the random initial ones. Run on without
+episodes (`--variant task.episode=0`) the same genomes push 0.011 [0.005, 0.018]
+(random -0.001 [-0.002, 0.001]): what evolves is pushing from a start behind the box,
+not pushing wherever a robot finds itself. The central GA's pushers fall off the same
+way ([box-central.md](box-central.md)).
+
+The SK f reward does not evolve pushing in episodes: 0.001 [-0.005, 0.006], with the
+energy at 0.904 [0.795, 1.013]. Its pay for closing in on the box is earned anew from
+each fresh start, and earns that energy without moving the box; the central GA on f
+found pushing in two of its ten runs. (Without exchange the two
+rewards give the same runs, so the two no-exchange curves lie on each other.)
+
+So the box rows above are not failures of embodied evolution alone. Lee et al. and
+Sprinkhuizen-Kuyper et al. evaluated each controller in trials from a set start, and
+that start is what makes driving toward the light pay as a first step; in one run that
+never starts over, neither PGTA nor a central GA finds pushing on these robots.
+Episodes are an experimenter's reset, which embodied evolution on real robots does not
+usually have: the claim is reproduced with them, and not without.
 """
 
 
@@ -425,10 +456,19 @@ when a box moves.
 
 Not reproduced. Even when paid what the papers counted, for as much robot-time as a
 small generational GA would spend, PGTA on these robots does not evolve pushing toward
-the lit lamp. So what fails in the box rows is the search, not only the rewards:
-pushing has to be found from random genomes, by six or 24 robots, through selection
-that is local, noisy and asynchronous. And a signed reward meets PGTA's bounded energy
-badly: the bound at 0 turns its swings into energy.
+the lit lamp. And a signed reward meets PGTA's bounded energy badly: the bound at 0
+turns its swings into energy.
+
+What fails is not PGTA's selection alone. A central generational GA on the same 24
+lanes, paid the same measure, 200 generations of 24 ([box-central.md](box-central.md),
+a control, not embodied evolution), finds nothing either while the world runs on:
+-0.000 [-0.004, 0.003] m per robot-minute at the end. When every generation is a trial
+from a fresh start instead, as the papers' were (each robot between the near wall and
+its box, the far lamp lit), it finds pushing: 0.120 [0.083, 0.157]. From a fresh start
+a robot that drives toward the light pushes its box, so driving toward the light is a
+stepping stone that pays; in a world that runs on, a new genome starts wherever the
+last one left its robot and its box, and a random genome's pay is noise around 0. The
+next section gives PGTA the same trials.
 """
 BOX_LANES_COMMENT = """
 In one shared corridor, the rewards that pay nothing for driving were earned by trailing
@@ -520,10 +560,12 @@ def _lamp_experiment(
     others: dict[str, dict[str, Any]],
     comment: str,
     paid: str = "reward",
+    smooth: int = 1,
 ) -> Experiment:
     """A two-lamp box experiment: the conditions of ``first`` with both vehicles, then
     PGTA and no exchange of each of ``others`` ("<tag>, <label>"), the lamps' metrics with
-    the energy of what each condition pays, box travel and energy plotted."""
+    the energy of what each condition pays, box travel and energy plotted (curves as
+    means over ``smooth`` metrics rows)."""
     conditions = _box_conditions(tag, first, vehicles=True)
     for label, cell in others.items():
         conditions |= _box_conditions(f"{tag}, {label}", cell)
@@ -538,6 +580,7 @@ def _lamp_experiment(
         },
         plots=("external_pushed_per_robot_min", "mean_performance"),
         comment=comment,
+        smooth=smooth,
     )
 
 
@@ -1016,6 +1059,7 @@ robot-sensible rewards drives it.
         {"SK f reward": BOX_EPISODES_SK},
         BOX_EPISODES_COMMENT,
         paid="measure",
+        smooth=50,
     ),
     Experiment(
         name="straight_line",

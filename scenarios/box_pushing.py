@@ -59,7 +59,8 @@ local, internal or external, and four of ours:
     credit (lane k's robot and its boxes); in a shared corridor no box belongs to one
     robot, and choosing it there is refused with that explanation. With 24 lanes PGTA
     selects it (energy 0.17 against 0.01 without exchange) and the boxes still do not
-    go toward the lit lamp measurably (docs/results.md).
+    go toward the lit lamp measurably; with episodes (``task.episode = 60``) the boxes
+    do (0.072 m per robot-minute against 0.008 without exchange, docs/results.md).
 ``global_external``
     Sprinkhuizen-Kuyper's global external fitness ``f = d(B_T, B_0) - d(B_T, R_T) / 2``
     (box displacement minus half the distance from box to robot at the end of a trial),
@@ -74,7 +75,8 @@ local, internal or external, and four of ours:
     Every move of a robot near its box swings this reward around the threshold, and
     PGTA's energy, held to [0, 1], turns swings into energy: in docs/results.md the
     energies rise (0.47 against 0.14 without exchange) while the boxes go, if anywhere,
-    away from the lit lamp.
+    away from the lit lamp; with episodes too (closing in pays anew from each fresh
+    start).
     With one lamp its end-of-trial form is recorded every interval as
     ``external_sk_fitness``, with ``external_box_speed`` and ``external_box_progress``
     (mean box displacement toward the light, m); with two lamps the rows record the box

@@ -192,7 +192,7 @@ def test_box_respawn_verdict_compares_deliveries_with_no_exchange():
     assert verdict.startswith("not reproduced")
 
 
-@pytest.mark.parametrize("tag", ["two lamps", "narrow corridor"])
+@pytest.mark.parametrize("tag", ["two lamps", "narrow corridor", "episodes"])
 def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehicle(tag):
     """The two-lamp rows (12 boxes, and the narrow corridor): "reproduced" when the box
     travel toward the lit lamp per robot-minute is above 0 and above no exchange
@@ -201,7 +201,9 @@ def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehic
     best one's verdict and says which."""
     mr = _make_results()
     key = "external_pushed_per_robot_min"
-    name = {"two lamps": "box_lamps", "narrow corridor": "box_narrow"}[tag]
+    name = {"two lamps": "box_lamps", "narrow corridor": "box_narrow", "episodes": "box_episodes"}[
+        tag
+    ]
     judge = next(c.judge for c in mr.CLAIMS if c.experiment == name)
     conditions = next(e.conditions for e in mr.EXPERIMENTS if e.name == name)
     assert {f"PGTA, {tag}", f"no exchange, {tag}", f"baseline, {tag}"} <= set(conditions)

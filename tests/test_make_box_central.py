@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ def _module():
         "make_box_central", ROOT / "docs" / "make_box_central.py"
     )
     mod = importlib.util.module_from_spec(spec)
+    sys.modules["make_box_central"] = mod  # its worker processes unpickle its jobs by name
     spec.loader.exec_module(mod)
     return mod
 
@@ -49,7 +51,7 @@ def test_quick_mode_writes_the_page_and_the_figure_and_keeps_the_notes(tmp_path)
 def test_selection_keeps_the_elites_and_mutates_copies_of_them():
     mb = _module()
     n, g = 24, 5
-    genomes = np.arange(n * g, dtype=float).reshape(n, g) / (n * g)
+    genomes = np.arange(n * g, dtype=float).reshape(n, g) / (2 * n * g)
     fit = np.zeros(n)
     best = np.array([3, 7, 11, 15, 19, 23])
     fit[best] = [6, 5, 4, 3, 2, 1]
@@ -57,7 +59,7 @@ def test_selection_keeps_the_elites_and_mutates_copies_of_them():
     new = mb.select(genomes, fit, np.random.default_rng(0), np.full(g, 1e-3), lo, hi)
     assert np.array_equal(new[best], genomes[best])
     rest = np.setdiff1d(np.arange(n), best)
-    near = np.abs(new[rest][:, None, :] - np.clip(genomes[best], lo, hi)[None]).max(axis=2)
+    near = np.abs(new[rest][:, None, :] - genomes[best][None]).max(axis=2)
     assert np.all(near.min(axis=1) < 0.01)  # each is close to one elite
     assert not np.any(np.all(new[rest][:, None, :] == genomes[best][None], axis=2))
     wide = mb.select(genomes, fit, np.random.default_rng(0), np.full(g, 10.0), lo, hi)

@@ -341,15 +341,15 @@ def test_box_pushing_global_external_pays_the_increment_of_sk_f():
     np.testing.assert_allclose(lamps.dist, lamps._distances(w), rtol=0, atol=0)
 
 
-def test_box_pushing_global_external_resumes_bit_for_bit(tmp_path):
+def _box_resumes_bit_for_bit(tmp_path: Path, overrides: dict, stop: int) -> None:
+    """A box_pushing run stopped at ``stop`` and resumed ends as the run made at once."""
     from embodied.checkpoint import load_checkpoint
-    from embodied.runner import RunOptions, run_scenario
 
     sc = get_scenario("box_pushing")
-    cfg = sc.config({**LANES, "task.fitness": "global_external", "run.steps": 240})
+    cfg = sc.config({**LANES, **overrides})
     opts = {"no_rrd": True, "quiet": True}
     whole = run_scenario(sc, cfg, RunOptions(out=tmp_path / "whole", **opts))
-    part = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", max_steps=110, **opts))
+    part = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", max_steps=stop, **opts))
     again = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", resume=True, **opts))
     assert whole.exit_code == part.exit_code == again.exit_code == 0
     _, a = load_checkpoint(tmp_path / "whole")
@@ -358,6 +358,10 @@ def test_box_pushing_global_external_resumes_bit_for_bit(tmp_path):
     assert (tmp_path / "whole" / "metrics.csv").read_text() == (
         tmp_path / "part" / "metrics.csv"
     ).read_text()
+
+
+def test_box_pushing_global_external_resumes_bit_for_bit(tmp_path):
+    _box_resumes_bit_for_bit(tmp_path, {"task.fitness": "global_external", "run.steps": 240}, 110)
 
 
 def test_box_pushing_episodes_start_the_arena_over_and_nothing_else():
@@ -404,19 +408,8 @@ def test_box_pushing_episodes_refuse_what_they_cannot_restart():
 
 
 def test_box_pushing_episodes_resume_bit_for_bit(tmp_path):
-    from embodied.checkpoint import load_checkpoint
-    from embodied.runner import RunOptions, run_scenario
-
-    sc = get_scenario("box_pushing")
-    cfg = sc.config({**LANES, "task.switch": 5.0, "task.episode": 10.0, "run.steps": 260})
-    opts = {"no_rrd": True, "quiet": True}
-    whole = run_scenario(sc, cfg, RunOptions(out=tmp_path / "whole", **opts))
-    part = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", max_steps=150, **opts))
-    again = run_scenario(sc, cfg, RunOptions(out=tmp_path / "part", resume=True, **opts))
-    assert whole.exit_code == part.exit_code == again.exit_code == 0
-    _, a = load_checkpoint(tmp_path / "whole")
-    _, b = load_checkpoint(tmp_path / "part")
-    assert a["state_hash"] == b["state_hash"]
+    episodes = {"task.switch": 5.0, "task.episode": 10.0, "run.steps": 260}
+    _box_resumes_bit_for_bit(tmp_path, episodes, 150)  # stopped mid-episode
 
 
 def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
