@@ -347,6 +347,9 @@ BOX_SK_24 = dict(
 # under which a central GA found pushing (docs/box-central.md), stated before these runs
 BOX_EPISODES = {**BOX_EXTERNAL_24, "task.episode": 60.0}
 BOX_EPISODES_SK = {**BOX_SK_24, "task.episode": 60.0}
+# and, added after those had run, a reward a robot senses: the 24-lane push-ahead pick of
+# box_lanes (120,000 steps) in the same episodes, stated before its runs
+BOX_EPISODES_AHEAD = {**BOX_LANES_LONG, "task.episode": 60.0}
 BOX_EPISODES_COMMENT = """
 A central generational GA on the 24 lanes, paid the same measure as the section above,
 finds pushing when each generation is a trial from a fresh start (every robot between
@@ -383,6 +386,11 @@ energy at 0.904 [0.795, 1.013]. Its pay for closing in on the box is earned anew
 each fresh start, and earns that energy without moving the box; the central GA on f
 found pushing in two of its ten runs. (Without exchange the two
 rewards give the same runs, so the two no-exchange curves lie on each other.)
+
+The last two conditions, added after the others had run and stated before their own
+runs, ask the same of a reward the robots sense themselves: the push-ahead reward of the
+lanes section (something square ahead on both front sensors, times forward speed toward
+the light), on its 24-lane, 120,000-step pick, in the same episodes.
 
 So the box rows above are not failures of embodied evolution alone. Lee et al. and
 Sprinkhuizen-Kuyper et al. evaluated each controller in trials from a set start, and
@@ -1056,7 +1064,7 @@ robot-sensible rewards drives it.
         "Box pushing toward the light, in episodes as the papers' trials",
         "episodes",
         BOX_EPISODES,
-        {"SK f reward": BOX_EPISODES_SK},
+        {"SK f reward": BOX_EPISODES_SK, "push-ahead reward": BOX_EPISODES_AHEAD},
         BOX_EPISODES_COMMENT,
         paid="measure",
         smooth=50,
@@ -1963,8 +1971,9 @@ CLAIMS = [
         "the 24 lanes of the row above, for 120,000 steps, with task.episode = 60: every "
         "minute each box goes back to its start place and each robot to a fresh place of "
         "its start region, the far lamp lit, genomes and energies carry on; the papers' "
-        "measure (a net 0.0025 asked) and the SK f reward",
-        _judge_lamps("episodes", ("SK f reward",)),
+        "measure (a net 0.0025 asked), the SK f reward, and the push-ahead reward (a "
+        "reward the robot senses)",
+        _judge_lamps("episodes", ("SK f reward", "push-ahead reward")),
     ),
 ]
 
