@@ -305,9 +305,10 @@ def verdict(s: dict[str, tuple[float, float, float]]) -> str:
     found = s["end"][1] > 0 and s["frozen_elites"][1] > s["frozen_random"][2]
     if not found:
         return "the GA does not find pushing"
+    where = " (frozen, in a world that runs on)"
     if s["frozen_elites"][2] >= s["frozen_vehicle"][1]:
-        return "the GA finds pushing, as good as the light-only vehicle's or better"
-    return "the GA finds pushing, but less than the light-only vehicle's"
+        return "the GA finds pushing, as good as the light-only vehicle's or better" + where
+    return "the GA finds pushing, but less than the light-only vehicle's" + where
 
 
 def figure(data: dict[str, list[dict[str, Any]]], path: Path) -> None:
@@ -384,7 +385,9 @@ Box travel toward the lit lamp, m per robot-minute; "end" is the mean over the l
 {table}
 
 For comparison (docs/results.md, `box_external`, the same layout, 10 seeds): PGTA paid
-this measure 0.006 [-0.003, 0.014], no exchange 0.000 [-0.001, 0.001].
+this measure 0.006 [-0.003, 0.014], no exchange 0.000 [-0.001, 0.001]. The frozen rows
+here are this script's own evaluations (fresh worlds of seed + 10,000, the six final
+elites tiled over the 24 lanes); results.md's vehicle numbers are its runs' last tenth.
 
 {verdicts}
 

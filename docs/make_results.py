@@ -69,6 +69,7 @@ class Experiment:
     # plotted curves are means over blocks of this many metrics rows (survival: one
     # generation, so that the rise and fall within each generation does not hide the trend)
     smooth: int = 1
+    smooth_span: str = "one generation"  # what ``smooth`` rows cover, for the caption
 
 
 SURVIVAL_COMMENT = """
@@ -359,27 +360,43 @@ puts every box back at its start place and every robot at a fresh place of its s
 region once a minute (the far lamp lit again), while genomes and energies carry on, as
 if an experimenter reset the arena between trials. The conditions are the two 24-lane
 PGTA conditions of the section above (the papers' measure asking a net 0.0025, and the
-SK f reward), unchanged but for the episodes, 120,000 steps (2,000 episodes), stated
+SK f reward), unchanged but for the episodes, 120,000 steps (200 episodes), stated
 before these runs. The verdict asks what the lanes' row asks, box travel toward the lit
 lamp above 0 and above no exchange, intervals apart, of the better of the two.
 
 Reproduced, on the papers' measure. With episodes PGTA evolves pushing toward the lit
-lamp: the box travel rises over the run (the figure's curves are means over 50 rows,
-5,000 steps) to 0.072 [0.041, 0.103] m per robot-minute, against 0.008 [0.003, 0.012]
-without exchange, and the energy to 0.578 [0.418, 0.739] against 0.134. Nine of the ten runs
-end above the highest no-exchange run (0.017); the tenth ends at 0.006. It is the first box
-row where embodied evolution moves the boxes. It stays well short of the hand-made
-phototaxis: the light-only vehicle pushes 0.223 [0.210, 0.236], three times as much,
-because from every fresh start its drive toward the far lamp meets the box.
+lamp: the box travel rises from 0.028 [0.014, 0.043] m per robot-minute over the first
+tenth of the run to 0.072 [0.041, 0.103] over the last, against 0.008 [0.003, 0.012]
+without exchange, and the energy to 0.578 [0.418, 0.739] against 0.134. Nine of the ten
+runs end above the highest no-exchange run (0.017); the tenth ends at 0.006 (the table
+below). It is the first box row where embodied evolution moves the boxes. It stays well
+short of the hand-made phototaxis: the light-only vehicle pushes 0.223 [0.210, 0.236],
+three times as much, because from every fresh start its drive toward the far lamp meets
+the box.
 
-The evolved populations hold up when frozen: the final genomes of each PGTA run, without
-exchange in fresh worlds (`embodied validate RUN --trials 2 --steps 12000 --seed 777`),
-push 0.067 [0.039, 0.096] m per robot-minute in episodes, against 0.012 [0.007, 0.017]
-for the no-exchange runs' genomes, which are the random initial ones. Run on without
-episodes (`--variant task.episode=0`) the same genomes push 0.011 [0.005, 0.018]
-(random -0.001 [-0.002, 0.001]): what evolves is pushing from a start behind the box,
-not pushing wherever a robot finds itself. The central GA's pushers fall off the same
-way ([box-central.md](box-central.md)).
+The evolved populations hold up when frozen. Each PGTA run's final genomes, without
+exchange, in fresh worlds (`embodied validate RUN --trials 2 --steps 12000 --seed 777
+--no-baseline`, and again with `--variant task.episode=0` for a world that runs on),
+beside the no-exchange runs' genomes, which are the random initial ones:
+
+| run | PGTA, first tenth | PGTA, last tenth | no exchange, last tenth | PGTA frozen, episodes | PGTA frozen, runs on | random frozen, episodes | random frozen, runs on |
+|---|---|---|---|---|---|---|---|
+| 0 | 0.024 | 0.074 | 0.015 | 0.083 | 0.012 | 0.017 | 0.001 |
+| 1 | 0.000 | 0.108 | 0.017 | 0.090 | 0.010 | 0.013 | -0.002 |
+| 2 | 0.028 | 0.132 | 0.008 | 0.135 | 0.024 | 0.016 | -0.000 |
+| 3 | 0.030 | 0.040 | 0.015 | 0.054 | 0.002 | 0.020 | -0.004 |
+| 4 | 0.011 | 0.038 | -0.002 | 0.033 | 0.010 | 0.002 | -0.001 |
+| 5 | 0.074 | 0.116 | 0.009 | 0.083 | 0.020 | 0.017 | 0.006 |
+| 6 | 0.027 | 0.039 | 0.003 | 0.021 | 0.013 | 0.002 | -0.002 |
+| 7 | 0.041 | 0.117 | 0.005 | 0.117 | 0.023 | 0.013 | -0.001 |
+| 8 | 0.010 | 0.006 | 0.004 | 0.031 | -0.005 | 0.003 | -0.000 |
+| 9 | 0.035 | 0.053 | 0.005 | 0.027 | 0.005 | 0.020 | 0.000 |
+| mean [95 %] | 0.028 [0.014, 0.043] | 0.072 [0.041, 0.103] | 0.008 [0.003, 0.012] | 0.067 [0.039, 0.096] | 0.011 [0.005, 0.018] | 0.012 [0.007, 0.017] | -0.001 [-0.002, 0.001] |
+
+Frozen in episodes the evolved genomes push as they did while evolving, 0.067 against
+0.012 for random ones. In a world that runs on they push 0.011 (random -0.001): what
+evolves is pushing from a start behind the box, not pushing wherever a robot finds
+itself. The central GA's pushers fall off the same way ([box-central.md](box-central.md)).
 
 The SK f reward does not evolve pushing in episodes: 0.001 [-0.005, 0.006], with the
 energy at 0.904 [0.795, 1.013]. Its pay for closing in on the box is earned anew from
@@ -398,7 +415,7 @@ that start is what makes driving toward the light pay as a first step; in one ru
 never starts over, neither PGTA nor a central GA finds pushing on these robots.
 Episodes are an experimenter's reset, which embodied evolution on real robots does not
 usually have: the claim is reproduced with them, and not without.
-"""
+"""  # noqa: E501 (a table of runs)
 
 
 BOX_EXTERNAL_COMMENT = """
@@ -569,11 +586,14 @@ def _lamp_experiment(
     comment: str,
     paid: str = "reward",
     smooth: int = 1,
+    smooth_span: str = "",
+    start_tenth: bool = False,
 ) -> Experiment:
     """A two-lamp box experiment: the conditions of ``first`` with both vehicles, then
     PGTA and no exchange of each of ``others`` ("<tag>, <label>"), the lamps' metrics with
     the energy of what each condition pays, box travel and energy plotted (curves as
-    means over ``smooth`` metrics rows)."""
+    means over ``smooth`` metrics rows, which cover ``smooth_span``; with
+    ``start_tenth`` the tables' start is the first 10 % of the run)."""
     conditions = _box_conditions(tag, first, vehicles=True)
     for label, cell in others.items():
         conditions |= _box_conditions(f"{tag}, {label}", cell)
@@ -589,6 +609,8 @@ def _lamp_experiment(
         plots=("external_pushed_per_robot_min", "mean_performance"),
         comment=comment,
         smooth=smooth,
+        smooth_span=smooth_span,
+        start_tenth=start_tenth,
     )
 
 
@@ -1068,6 +1090,8 @@ robot-sensible rewards drives it.
         BOX_EPISODES_COMMENT,
         paid="measure",
         smooth=50,
+        smooth_span="5,000 steps, about 8 episodes",
+        start_tenth=True,
     ),
     Experiment(
         name="straight_line",
@@ -1326,7 +1350,7 @@ def summarise(
     if exp.smooth > 1 and figs:
         lines.append(
             f"Each curve point is the mean of {exp.smooth} consecutive metrics rows of each "
-            "run (one generation), then over the runs with its 95 % interval; the tables "
+            f"run ({exp.smooth_span}), then over the runs with its 95 % interval; the tables "
             "use every row."
         )
         lines.append("")

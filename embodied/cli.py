@@ -251,8 +251,15 @@ def _main(argv: Sequence[str] | None = None) -> int:
                 print(f"{name:14s} {sc.summary}")
             return 0
         if cmd == "run":
+            names = ", ".join(sorted(registry()))
+            if rest and rest[0] in ("-h", "--help"):
+                print(
+                    "usage: embodied run SCENARIO [options]\n\n"
+                    f"SCENARIO: one of {names}\n"
+                    "options: embodied run SCENARIO --help"
+                )
+                return 0
             if not rest or rest[0].startswith("-"):
-                names = ", ".join(sorted(registry()))
                 return _fail(f"embodied run needs a scenario name: one of {names}")
             return run_command(get_scenario(rest[0]), rest[1:], f"embodied run {rest[0]}")
         if cmd == "view":

@@ -302,8 +302,9 @@ def _check_episode(cfg: Config) -> None:
         raise ConfigError(
             "task.episode",
             t.episode,
-            f"0 or a whole multiple of 2 x task.switch ({2 * period * cfg.run.dt:g} s), so "
-            "that every episode starts with the far lamp lit",
+            f"0 or a whole multiple of 2 x task.switch ({2 * period * cfg.run.dt:g} s, "
+            f"task.switch in whole steps of run.dt {cfg.run.dt:g} s), so that every "
+            "episode starts with the far lamp lit",
         )
 
 

@@ -198,6 +198,10 @@ def test_run_without_scenario_name_fails_cleanly(capsys):
     assert "needs a scenario name" in capsys.readouterr().err
     assert main(["run", "nosuch"]) == 2
     assert main(["frobnicate"]) == 2
+    capsys.readouterr()
+    assert main(["run", "--help"]) == 0  # help, not an error, and it names the scenarios
+    out = capsys.readouterr().out
+    assert out.startswith("usage: embodied run SCENARIO") and "box_pushing" in out
 
 
 def test_keys_the_protocol_never_reads_are_warned_about():

@@ -400,7 +400,7 @@ def test_box_pushing_episodes_start_the_arena_over_and_nothing_else():
 def test_box_pushing_episodes_refuse_what_they_cannot_restart():
     sc = get_scenario("box_pushing")
     for bad, allowed in (
-        ({"task.switch": 30.0, "task.episode": 45.0}, "whole multiple of 2 x task.switch (60 s)"),
+        ({"task.switch": 30.0, "task.episode": 45.0}, "whole multiple of 2 x task.switch (60 s,"),
         ({"task.lamps": "one", "task.episode": 60.0}, "0 with task.lamps = one"),
     ):
         with pytest.raises(ConfigError, match=re.escape(allowed)):
