@@ -407,7 +407,15 @@ rewards give the same runs, so the two no-exchange curves lie on each other.)
 The last two conditions, added after the others had run and stated before their own
 runs, ask the same of a reward the robots sense themselves: the push-ahead reward of the
 lanes section (something square ahead on both front sensors, times forward speed toward
-the light), on its 24-lane, 120,000-step pick, in the same episodes.
+the light), on its 24-lane, 120,000-step pick, in the same episodes. It evolves pushing
+too, as much as the papers' measure does: 0.080 [0.044, 0.115] m per robot-minute at the
+end, from 0.017 [-0.002, 0.036] over the first tenth, against 0.008 [0.003, 0.012]
+without exchange; all ten runs end above the highest no-exchange run (0.034 to 0.194).
+The same reward and layout without episodes gave 0.004 [-0.003, 0.011] (lanes section).
+So this is embodied evolution's own result, with a reward read from the robot's own
+sensors; what it needs is the arena's reset. Frozen as above, its final genomes push
+0.097 [0.051, 0.143] in episodes and 0.011 [0.005, 0.017] in a world that runs on
+(random 0.012 and -0.001): pushing from a start behind the box again.
 
 So the box rows above are not failures of embodied evolution alone. Lee et al. and
 Sprinkhuizen-Kuyper et al. evaluated each controller in trials from a set start, and

@@ -42,7 +42,8 @@ local, internal or external, and four of ours:
     ours: ``local_push`` with s the smaller of the two front readings (+-12 degrees),
     something square ahead (:func:`local_push_ahead`). Alone in a lane
     (``task.lanes``) the robots earned ``local_push`` by driving along a lane wall,
-    touching it, which one front sensor sees and the other does not.
+    touching it, which one front sensor sees and the other does not. With 24 lanes and
+    episodes (``task.episode = 60``) PGTA evolves pushing on it (docs/results.md).
 ``local_external``
     the true velocity of the robot's own box toward the lit lamp, per step:
     Sprinkhuizen-Kuyper et al.'s local external fitness, the papers' measure of
