@@ -73,6 +73,7 @@ import page_cli
 
 GENERATION = 600  # steps: each lamp lit once (task.switch = 30 s at dt = 0.1 s)
 EPISODE = 60.0  # s: a generation, as task.episode
+FRESH = 10_000  # run.seed offset of the frozen evaluations' fresh worlds
 ELITE = 6
 FROZEN = 12_000  # steps of each frozen evaluation
 STEPS = 120_000
@@ -122,8 +123,7 @@ def _lane_gap(world: Any) -> np.ndarray:
     from scenarios.box_pushing import _lamps
 
     lp = _lamps(world)
-    d = np.hypot(*(world.obj_pos - world.pos[lp.owner]).T)
-    return d.reshape(lp.lanes, -1).min(axis=1)
+    return lp._distances(world).reshape(lp.lanes, -1).min(axis=1)
 
 
 def _per_robot_min(metres: float, world: Any, steps: int) -> float:
@@ -180,7 +180,6 @@ def evolve(seed: int, steps: int, frozen: int, mode: str) -> dict[str, Any]:
         elite_travel.append(float(travel[elite].mean()) / (GENERATION * w.dt / 60.0))
         final = genomes[elite].copy()
         genomes = select(genomes, fit, rng, sd, lo, hi)
-    fresh = {**WORLD, "run.seed": seed + 10_000}
     return {
         "seed": seed,
         "mode": mode,
@@ -189,25 +188,26 @@ def evolve(seed: int, steps: int, frozen: int, mode: str) -> dict[str, Any]:
         "dt": w.dt,
         "population": pop_travel,
         "elites": elite_travel,
-        "frozen_elites": _frozen(sc.config(fresh), final, frozen),
-        "frozen_random": _frozen(sc.config(fresh), None, frozen),
-        "frozen_vehicle": _frozen(sc.config({**fresh, **VEHICLE}), None, frozen),
+        **_evaluations("frozen", seed, final, frozen, {}),
         "genomes": final.tolist(),
-        **_episodic(seed, final, frozen),
+        **_evaluations("episodic", seed, final, frozen, {"task.episode": EPISODE}),
     }
 
 
-def _episodic(seed: int, genomes: np.ndarray, steps: int) -> dict[str, float]:
-    """The frozen evaluations again in a world that starts over every generation's
-    length (``task.episode``), as the ``trials`` modes' generations did."""
+def _evaluations(
+    prefix: str, seed: int, genomes: np.ndarray, steps: int, extra: dict[str, Any]
+) -> dict[str, float]:
+    """The final elites, the fresh world's random genomes and the light-only vehicle,
+    each frozen for ``steps`` steps in a fresh world (seed + :data:`FRESH`) of the layout
+    with the ``extra`` keys (``{"task.episode": EPISODE}`` for the episodic ones)."""
     from embodied.scenario import get_scenario
 
     sc = get_scenario("box_pushing")
-    cfg = {**WORLD, "run.seed": seed + 10_000, "task.episode": EPISODE}
+    cfg = {**WORLD, "run.seed": seed + FRESH, **extra}
     return {
-        "episodic_elites": _frozen(sc.config(cfg), genomes, steps),
-        "episodic_random": _frozen(sc.config(cfg), None, steps),
-        "episodic_vehicle": _frozen(sc.config({**cfg, **VEHICLE}), None, steps),
+        f"{prefix}_elites": _frozen(sc.config(cfg), genomes, steps),
+        f"{prefix}_random": _frozen(sc.config(cfg), None, steps),
+        f"{prefix}_vehicle": _frozen(sc.config({**cfg, **VEHICLE}), None, steps),
     }
 
 
@@ -216,7 +216,8 @@ def _complete(path: Path) -> None:
     lacks them, from its stored genomes."""
     run = json.loads(path.read_text())
     if "episodic_elites" not in run:
-        run.update(_episodic(run["seed"], np.array(run["genomes"]), run["frozen_steps"]))
+        genomes, steps = np.array(run["genomes"]), run["frozen_steps"]
+        run.update(_evaluations("episodic", run["seed"], genomes, steps, {"task.episode": EPISODE}))
         path.write_text(json.dumps(run))
 
 
