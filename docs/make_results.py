@@ -351,6 +351,9 @@ BOX_EPISODES_SK = {**BOX_SK_24, "task.episode": 60.0}
 # and, added after those had run, a reward a robot senses: the 24-lane push-ahead pick of
 # box_lanes (120,000 steps) in the same episodes, stated before its runs
 BOX_EPISODES_AHEAD = {**BOX_LANES_LONG, "task.episode": 60.0}
+# and, added after those, the six robots sharing the narrow corridor (box_narrow's 30-s
+# lamps condition, light-drive reward) in the same episodes, stated before its runs
+BOX_EPISODES_SHARED = {**BOX_NARROW_30, "task.episode": 60.0}
 BOX_EPISODES_COMMENT = """
 A central generational GA on the 24 lanes, paid the same measure as the section above,
 finds pushing when each generation is a trial from a fresh start (every robot between
@@ -1094,7 +1097,11 @@ robot-sensible rewards drives it.
         "Box pushing toward the light, in episodes as the papers' trials",
         "episodes",
         BOX_EPISODES,
-        {"SK f reward": BOX_EPISODES_SK, "push-ahead reward": BOX_EPISODES_AHEAD},
+        {
+            "SK f reward": BOX_EPISODES_SK,
+            "push-ahead reward": BOX_EPISODES_AHEAD,
+            "one shared corridor": BOX_EPISODES_SHARED,
+        },
         BOX_EPISODES_COMMENT,
         paid="measure",
         smooth=50,
@@ -2004,8 +2011,9 @@ CLAIMS = [
         "minute each box goes back to its start place and each robot to a fresh place of "
         "its start region, the far lamp lit, genomes and energies carry on; the papers' "
         "measure (a net 0.0025 asked), the SK f reward, and the push-ahead reward (a "
-        "reward the robot senses)",
-        _judge_lamps("episodes", ("SK f reward", "push-ahead reward")),
+        "reward the robot senses); and 6 robots sharing the narrow corridor, light-drive "
+        "reward, in the same episodes",
+        _judge_lamps("episodes", ("SK f reward", "push-ahead reward", "one shared corridor")),
     ),
 ]
 
