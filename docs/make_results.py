@@ -420,6 +420,15 @@ sensors; what it needs is the arena's reset. Frozen as above, its final genomes 
 0.097 [0.051, 0.143] in episodes and 0.011 [0.005, 0.017] in a world that runs on
 (random 0.012 and -0.001): pushing from a start behind the box again.
 
+The last pair, added after those and stated before its runs, puts the six robots back
+in one shared narrow corridor with its one box (the narrow corridor section's 30-s lamps
+condition, light-drive reward, 40,000 steps) in the same 60-s episodes. There episodes do
+not help: 0.012 [0.000, 0.024] m per robot-minute, against 0.012 [-0.001, 0.026] without
+exchange, while the energy rises to 0.595 [0.444, 0.746] against 0.064. The light-drive
+reward pays driving toward the light, box or no box, and that is what is selected, as
+without episodes. So box pushing evolves here when a robot is alone with its box and the
+arena starts over, and not with either one alone.
+
 So the box rows above are not failures of embodied evolution alone. Lee et al. and
 Sprinkhuizen-Kuyper et al. evaluated each controller in trials from a set start, and
 that start is what makes driving toward the light pay as a first step; in one run that
@@ -2011,8 +2020,8 @@ CLAIMS = [
         "minute each box goes back to its start place and each robot to a fresh place of "
         "its start region, the far lamp lit, genomes and energies carry on; the papers' "
         "measure (a net 0.0025 asked), the SK f reward, and the push-ahead reward (a "
-        "reward the robot senses); and 6 robots sharing the narrow corridor, light-drive "
-        "reward, in the same episodes",
+        "reward the robot senses); and 6 robots sharing the narrow corridor for 40,000 "
+        "steps, light-drive reward, in the same episodes",
         _judge_lamps("episodes", ("SK f reward", "push-ahead reward", "one shared corridor")),
     ),
 ]
