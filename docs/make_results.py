@@ -605,8 +605,8 @@ def _lamp_experiment(
     others: dict[str, dict[str, Any]],
     comment: str,
     paid: str = "reward",
-    smooth: int = 1,
-    smooth_span: str = "",
+    smooth: int = 50,
+    smooth_span: str = "5,000 steps",
     start_tenth: bool = False,
 ) -> Experiment:
     """A two-lamp box experiment: the conditions of ``first`` with both vehicles, then
@@ -660,7 +660,8 @@ robot-minute), chosen and committed before these runs, with the verdict rule of 
 section above.
 
 Pushing is possible here and PGTA does not select it. The light-only vehicle pushes the
-box toward the lit lamp after every switch (the spikes of the figure, 2 minutes apart):
+box toward the lit lamp after every switch, 2 minutes apart (the figure's curves,
+means over 5,000 steps, show its level, not the pushes):
 0.051 [0.022, 0.081] m per robot-minute at the end and 0.040 [0.011, 0.069] boxes
 delivered per robot-minute, against 0.003 with PGTA and 0.003 without exchange. With
 PGTA the box travel ends at 0.007 [-0.000, 0.015]: its interval reaches down to 0 and
@@ -1113,7 +1114,6 @@ robot-sensible rewards drives it.
         },
         BOX_EPISODES_COMMENT,
         paid="measure",
-        smooth=50,
         smooth_span="5,000 steps, about 8 episodes",
         start_tenth=True,
     ),
