@@ -404,8 +404,8 @@ itself. The central GA's pushers fall off the same way ([box-central.md](box-cen
 The SK f reward does not evolve pushing in episodes: 0.001 [-0.005, 0.006], with the
 energy at 0.904 [0.795, 1.013]. Its pay for closing in on the box is earned anew from
 each fresh start, and earns that energy without moving the box; the central GA on f
-found pushing in two of its ten runs. (Without exchange the two
-rewards give the same runs, so the two no-exchange curves lie on each other.)
+found pushing in two of its ten runs. (Without exchange the lanes' three rewards give
+the same runs, so their three no-exchange curves lie on each other.)
 
 The last two conditions, added after the others had run and stated before their own
 runs, ask the same of a reward the robots sense themselves: the push-ahead reward of the
