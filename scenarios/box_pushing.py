@@ -288,6 +288,11 @@ def _box_places(t: Task, count: int, length: float, width: float) -> list[tuple[
     return places
 
 
+def _lamp_steps(cfg: Config) -> tuple[int, int]:
+    """(steps a lamp stays lit, steps an episode lasts, 0 for none) at ``run.dt``."""
+    return max(1, round(cfg.task.switch / cfg.run.dt)), round(cfg.task.episode / cfg.run.dt)
+
+
 def _check_episode(cfg: Config) -> None:
     """Refuse episodes without two lamps, or that would not start with the far lamp lit."""
     t = cfg.task
@@ -297,8 +302,7 @@ def _check_episode(cfg: Config) -> None:
         raise ConfigError(
             "task.episode", t.episode, "0 with task.lamps = one (episodes restart the lamps)"
         )
-    period = max(1, round(t.switch / cfg.run.dt))
-    steps = round(t.episode / cfg.run.dt)
+    period, steps = _lamp_steps(cfg)
     if steps < 1 or steps % (2 * period):
         raise ConfigError(
             "task.episode",
@@ -523,8 +527,7 @@ class Lamps:
     def __init__(self, cfg: Config) -> None:
         self.inputs: dict[str, InputGroup] = {}
         self.cfg = cfg
-        self.period = max(1, round(cfg.task.switch / cfg.run.dt))  # steps per lamp
-        self.episode = round(cfg.task.episode / cfg.run.dt)  # steps per episode (0: none)
+        self.period, self.episode = _lamp_steps(cfg)  # steps per lamp, per episode
         self.respawn, self.goal = cfg.task.respawn, cfg.task.goal
         self.half = cfg.task.box_size / 2
         self.clear = cfg.robot.radius + cfg.task.box_size * 0.75
