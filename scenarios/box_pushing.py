@@ -56,9 +56,10 @@ local, internal or external, and four of ours:
     energy integrates the box's net travel beyond x of the top speed. A first
     version paid ``max(v, 0)`` and so paid a robot that pushes its box one way whatever
     lamp is lit, while that lamp is lit (docs/box-sweep.md). It needs ``task.lanes``
-    (at least two) and ``task.lamps = alternate``, where each box has one robot to
-    credit (lane k's robot and its boxes); in a shared corridor no box belongs to one
-    robot, and choosing it there is refused with that explanation. With 24 lanes PGTA
+    (at least two) and ``task.lamps = alternate`` or episodes (``task.episode``), where
+    each box has one robot to credit (lane k's robot and its boxes); in a shared
+    corridor no box belongs to one robot, and choosing it there is refused with that
+    explanation. With 24 lanes PGTA
     selects it (energy 0.17 against 0.01 without exchange) and the boxes still do not
     go toward the lit lamp measurably; with episodes (``task.episode = 60``) the boxes
     do (0.072 m per robot-minute against 0.008 without exchange, docs/results.md).
@@ -80,8 +81,8 @@ local, internal or external, and four of ours:
     start).
     With one lamp its end-of-trial form is recorded every interval as
     ``external_sk_fitness``, with ``external_box_speed`` and ``external_box_progress``
-    (mean box displacement toward the light, m); with two lamps the rows record the box
-    travel toward the lit lamp instead (:class:`BoxMeasures`).
+    (mean box displacement toward the light, m); with two lamps or episodes the rows
+    record the box travel toward the lit lamp instead (:class:`BoxMeasures`).
 
 The reward feeds PGTA's virtual energy (``performance.route = energy``, ``e += (0.1 r -
 0.04) dt``): a robot whose reward stays above 0.4 climbs to energy 1 and stops accepting
@@ -121,13 +122,15 @@ only when messages need no line of sight (``exchange.line_of_sight = false``, wi
 rewards that pay nothing for driving mostly by trailing or pushing each other
 (docs/box_reward_sources.py); in lanes there is no robot ahead to follow.
 
-Episodes (``task.episode``, seconds, 0 by default; two lamps only, a whole number of
-lamp cycles): the arena starts over every episode, as the originals' trials did: every
-box back at rest at its start place, every robot at rest at a fresh pose of the start
-region (drawn from the ``task`` stream, as the first placement), the far lamp lit.
-Genomes, energies and the measures carry on; only the scene is reset. A central GA
-found pushing on the lanes with such trials and nothing without them
-(docs/box-central.md).
+Episodes (``task.episode``, seconds, 0 by default; with two lamps a whole number of lamp
+cycles, with one lamp not with ``task.respawn``): the arena starts over every episode,
+as the originals' trials did: every box back at rest at its start place, every robot at
+rest at a fresh pose of the start region (drawn from the ``task`` stream, as the first
+placement), the far lamp lit. Genomes, energies and the measures carry on; only the
+scene is reset. A central GA found pushing on the lanes with such trials and nothing
+without them (docs/box-central.md). With one lamp, lanes and one box a lane, each lane
+is the originals' trial: one robot, one box ahead of it on the centre line, one light
+at the far end.
 
 How this differs from the originals: a single robot and one box, evaluated in trials;
 here 6 robots share the corridor (or each has its lane), one or several boxes, and gene
@@ -167,7 +170,7 @@ class Task:
             "global_external",
         ),
         doc="which fitness variant drives evolution (the external ones, the arena's "
-        "measures, only with task.lanes and two lamps)",
+        "measures, only with task.lanes and two lamps or episodes)",
     )
     length: float = param(3.0, unit="m", lo=0.5, doc="corridor length for 6 robots")
     width: float = param(0.6, unit="m", lo=0.2, doc="corridor width")
@@ -209,10 +212,10 @@ class Task:
         0.0,
         unit="s",
         lo=0.0,
-        doc="with task.lamps = alternate, every this many seconds (a whole number of lamp "
-        "cycles) the arena starts over: boxes back at their start places, robots at "
-        "fresh places of the start region, the far lamp lit; genomes and energies carry "
-        "on (0: never)",
+        doc="every this many seconds the arena starts over: boxes back at their start "
+        "places, robots at fresh places of the start region, the far lamp lit; genomes "
+        "and energies carry on (0: never; with task.lamps = alternate a whole number of "
+        "lamp cycles, with one lamp not with task.respawn)",
     )
 
 
@@ -222,14 +225,19 @@ INTERNAL += "local_push_ahead"
 
 def _refuse_external(t: Task) -> None:
     """Refuse an external fitness where it cannot be one robot's reward."""
-    if t.fitness.endswith("_external") and (t.lanes < 2 or t.lamps != "alternate"):
+    if t.fitness.endswith("_external") and (t.lanes < 2 or not _tracked(t)):
         raise ConfigError(
             "task.fitness",
             t.fitness,
-            f"{INTERNAL}; {t.fitness} needs task.lanes >= 2 and task.lamps = alternate, "
-            "where each box has one robot to credit (a robot cannot sense box positions, "
-            "and in a shared corridor no box belongs to one robot)",
+            f"{INTERNAL}; {t.fitness} needs task.lanes >= 2 and task.lamps = alternate "
+            "or task.episode > 0, where each box has one robot to credit (a robot cannot "
+            "sense box positions, and in a shared corridor no box belongs to one robot)",
         )
+
+
+def _tracked(t: Task) -> bool:
+    """Whether the :class:`Lamps` process runs: two lamps, or episodes."""
+    return t.lamps == "alternate" or t.episode > 0
 
 
 LAMP_LIT, LAMP_DARK = (255, 200, 0), (70, 70, 70)  # viewer colours of the two lamps
@@ -270,12 +278,13 @@ def _check_layout(t: Task) -> None:
 
 def _box_places(t: Task, count: int, length: float, width: float) -> list[tuple[float, float]]:
     """Box centres. One lamp: two rows over 0.35 to 0.55 of the length, near the robots'
-    start. Two lamps: rows 2 box sides apart across the corridor over its middle (0.3
+    start (a single box on the centre line, ahead of the robots, as the originals' one
+    box). Two lamps: rows 2 box sides apart across the corridor over its middle (0.3
     to 0.7 of the length), every other row shifted by half a gap, so that a robot
     driving along the corridor meets boxes wherever it drives."""
     if t.lamps == "one":
         xs = np.linspace(0.35 * length, 0.55 * length, count)
-        ys = width * (0.3 + 0.4 * (np.arange(count) % 2))
+        ys = width * (0.3 + 0.4 * (np.arange(count) % 2)) if count > 1 else [width / 2]
         return [(float(x), float(y)) for x, y in zip(xs, ys, strict=True)]
     rows = _grid(t, width)
     gap = _row_gap(t, count, length, width)
@@ -294,15 +303,24 @@ def _lamp_steps(cfg: Config) -> tuple[int, int]:
 
 
 def _check_episode(cfg: Config) -> None:
-    """Refuse episodes without two lamps, or that would not start with the far lamp lit."""
+    """Refuse episodes shorter than a step, with two lamps episodes that would not start
+    with the far lamp lit, and with one lamp episodes of boxes that reappear (each
+    episode puts the boxes back itself)."""
     t = cfg.task
     if t.episode <= 0:
         return
-    if t.lamps != "alternate":
-        raise ConfigError(
-            "task.episode", t.episode, "0 with task.lamps = one (episodes restart the lamps)"
-        )
     period, steps = _lamp_steps(cfg)
+    if t.lamps == "one":
+        if steps < 1:
+            raise ConfigError("task.episode", t.episode, f"0 or at least run.dt ({cfg.run.dt:g} s)")
+        if t.respawn:
+            raise ConfigError(
+                "task.respawn",
+                t.respawn,
+                "false with task.lamps = one and task.episode > 0 (every episode puts "
+                "the boxes back at their start places)",
+            )
+        return
     if steps < 1 or steps % (2 * period):
         raise ConfigError(
             "task.episode",
@@ -496,9 +514,11 @@ class Deliveries:
 
 class Lamps:
     """Two lamps, one at each end of the corridor, lit in turn (``task.lamps =
-    alternate``; a process).
+    alternate``), or the one far lamp of a run in episodes (``task.episode``); a process.
 
-    The far lamp (x = length) is lit first; every ``task.switch`` seconds the lit lamp
+    With one lamp it never switches (the far lamp is always the lit one) and the rest
+    below holds as for two lamps with the far one lit. The far lamp (x = length) is
+    lit first; every ``task.switch`` seconds the lit lamp
     goes dark and the other lights, at ``task.intensity``. The process writes the
     intensities into the sensors' light array (``world.sensors.lights``, read by the
     next step's sense phase), from the step index alone, so a run stays one function of
@@ -528,6 +548,7 @@ class Lamps:
         self.inputs: dict[str, InputGroup] = {}
         self.cfg = cfg
         self.period, self.episode = _lamp_steps(cfg)  # steps per lamp, per episode
+        self.pair = cfg.task.lamps == "alternate"  # two lamps per lane, else one
         self.respawn, self.goal = cfg.task.respawn, cfg.task.goal
         self.half = cfg.task.box_size / 2
         self.clear = cfg.robot.radius + cfg.task.box_size * 0.75
@@ -560,7 +581,8 @@ class Lamps:
         per = max(1, m // max(1, world.n))  # robot k owns the boxes of block k
         self.owner = np.minimum(np.arange(m) // per, world.n - 1)
         self.dist = self._distances(world)
-        self._light(1)
+        if self.pair:
+            self._light(1)
 
     def _distances(self, world: World) -> np.ndarray:
         """(M,) each box's centre distance to the robot of its lane (:attr:`owner`)."""
@@ -574,7 +596,7 @@ class Lamps:
     def draw(self) -> dict[str, tuple[np.ndarray, float, np.ndarray]]:
         """What a viewer draws (as for foraging's items): both lamps, the lit one yellow
         and the dark one grey, over the arena's static light markers."""
-        rgb = np.array([LAMP_DARK] * len(self.lights), dtype=np.uint8)
+        rgb = np.array([LAMP_DARK if self.pair else LAMP_LIT] * len(self.lights), np.uint8)
         rgb[self.lit :: 2] = LAMP_LIT
         return {"lamps": (self.lights[:, :2].copy(), 0.03, rgb)}
 
@@ -602,7 +624,7 @@ class Lamps:
             self.dist = self._distances(world)  # after a box reappeared or a new episode
         self.prev[:] = world.obj_pos[:, 0]
         lit = 1 - ((world.step_index + 1) // self.period) % 2  # the lamp of the next step
-        if lit != self.lit:
+        if self.pair and lit != self.lit:
             self._light(lit)
 
     def _start_over(self, world: World) -> None:
@@ -655,7 +677,8 @@ class Lamps:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self._light(int(state["lit"]))
+        if self.pair:
+            self._light(int(state["lit"]))
         if "dist" in state:
             self.dist = np.array(state["dist"], dtype=float)
         self.toward = np.array(state["toward"], dtype=float)
@@ -665,7 +688,7 @@ class Lamps:
 
 
 def processes(cfg: Config) -> list[Deliveries | Lamps]:
-    if cfg.task.lamps == "alternate":
+    if _tracked(cfg.task):
         return [Lamps(cfg)]
     return [Deliveries(cfg)] if cfg.task.respawn else []
 

@@ -401,7 +401,8 @@ def test_box_pushing_episodes_refuse_what_they_cannot_restart():
     sc = get_scenario("box_pushing")
     for bad, allowed in (
         ({"task.switch": 30.0, "task.episode": 45.0}, "whole multiple of 2 x task.switch (60 s,"),
-        ({"task.lamps": "one", "task.episode": 60.0}, "0 with task.lamps = one"),
+        ({"task.lamps": "one", "task.episode": 60.0}, "task.respawn = True: false with"),
+        ({"task.lamps": "one", "task.respawn": False, "task.episode": 0.04}, "at least run.dt"),
     ):
         with pytest.raises(ConfigError, match=re.escape(allowed)):
             sc.world(sc.config({**LANES, **bad}))
@@ -410,6 +411,53 @@ def test_box_pushing_episodes_refuse_what_they_cannot_restart():
 def test_box_pushing_episodes_resume_bit_for_bit(tmp_path):
     episodes = {"task.switch": 5.0, "task.episode": 10.0, "run.steps": 260}
     _box_resumes_bit_for_bit(tmp_path, episodes, 150)  # stopped mid-episode
+
+
+ONE_LAMP_TRIALS = {**LANES, "task.lamps": "one", "task.respawn": False, "task.episode": 10.0}
+
+
+def test_box_pushing_one_lamp_episodes_are_the_papers_trials():
+    """One lamp in episodes: each lane's box starts on its centre line ahead of the
+    robot, the far lamp never goes dark, the box is back at its start every episode, and
+    the papers' measure pays the own box's travel toward that lamp; the rows count the
+    travel across episodes, not the jumps back."""
+    from scenarios.box_pushing import LAMP_LIT, _lamps
+
+    sc = get_scenario("box_pushing")
+    cfg = sc.config({**ONE_LAMP_TRIALS, "task.fitness": "local_external", "run.seed": 3})
+    w = sc.world(cfg)
+    lamps, bands = _lamps(w), w.arena.meta["lanes"]
+    start_box = w.obj_pos.copy()
+    for k, (y0, y1) in enumerate(bands):
+        assert start_box[k, 1] == pytest.approx((y0 + y1) / 2)
+        assert w.pos[k, 0] < start_box[k, 0] - cfg.task.box_size / 2
+    level = w.sensors.lights[:, 2].copy()
+    assert len(level) == 3 and (level > 0).all()  # one lamp a lane, lit
+    assert lamps.draw()["lamps"][2].tolist() == [list(LAMP_LIT)] * 3
+    stride = cfg.robot.max_speed * w.dt
+    lamps.prev[:] = w.obj_pos[:, 0]
+    w.obj_pos[:, 0] += np.array([0.5, -0.5, 0.0]) * stride
+    lamps.step(w)
+    np.testing.assert_allclose(w.reward, [0.75, 0.25, 0.5], rtol=0, atol=1e-12)
+    from scenarios.box_pushing import _put
+
+    w = sc.world(cfg)
+    lamps = _lamps(w)
+    w.run(99)
+    np.testing.assert_array_equal(w.sensors.lights[:, 2], level)
+    w.physics.flush()
+    _put(w, 0, start_box[0, 0] + 0.5, start_box[0, 1])  # box 0 half a metre on
+    lamps.prev[0] = w.obj_pos[0, 0]
+    before = lamps.toward.copy()
+    w.step()  # step 100 starts the second episode
+    assert np.array_equal(w.obj_pos, start_box)
+    np.testing.assert_array_equal(w.sensors.lights[:, 2], level)
+    assert np.abs(lamps.toward - before).max() < 2 * stride  # the jump back is no travel
+
+
+def test_box_pushing_one_lamp_episodes_resume_bit_for_bit(tmp_path):
+    trials = {**ONE_LAMP_TRIALS, "task.fitness": "local_external", "run.steps": 260}
+    _box_resumes_bit_for_bit(tmp_path, trials, 150)
 
 
 def test_box_pushing_lane_walls_hide_the_other_lanes_lamps():
