@@ -354,6 +354,28 @@ BOX_EPISODES_AHEAD = {**BOX_LANES_LONG, "task.episode": 60.0}
 # and, added after those, the six robots sharing the narrow corridor (box_narrow's 30-s
 # lamps condition, light-drive reward) in the same episodes, stated before its runs
 BOX_EPISODES_SHARED = {**BOX_NARROW_30, "task.episode": 60.0}
+# the papers' own layout in those episodes: one lamp at the far end, always lit, one box
+# a lane on its centre line ahead of the robot (no reappearing boxes: each episode puts
+# them back); the papers' measure and the push-ahead reward, the two that evolved
+# pushing with two lamps; stated before these runs
+ONE_LAMP = {"task.lamps": "one", "task.respawn": False}
+BOX_TRIALS = {**BOX_EPISODES, **ONE_LAMP}
+BOX_TRIALS_AHEAD = {**BOX_EPISODES_AHEAD, **ONE_LAMP}
+BOX_TRIALS_COMMENT = """
+The section above gave PGTA the papers' trials in the two-lamp corridor that the
+sections before it had built so that pushing never ends. This one gives it the papers'
+own trial: in each of the 24 lanes one robot, one box on the lane's centre line ahead
+of it (0.35 of the length from the near wall) and one lamp at the far end, always lit;
+every 60 s (`task.episode`) the box goes back to its start place and the robot to a
+fresh place of its start region (no boxes reappear: `task.respawn` is off, the episode
+puts the box back). The conditions are the section above's papers' measure and
+push-ahead reward, unchanged but for the one lamp, 120,000 steps (200 episodes), with
+both vehicles, stated before these runs (`task.switch` has no effect
+with one lamp). The verdict rule is that of the two-lamp rows: box travel toward the
+lamp at the end of the run above 0 and above no exchange, intervals apart, of the
+better of the two.
+"""
+
 BOX_EPISODES_COMMENT = """
 A central generational GA on the 24 lanes, paid the same measure as the section above,
 finds pushing when each generation is a trial from a fresh start (every robot between
@@ -1113,6 +1135,17 @@ robot-sensible rewards drives it.
             "one shared corridor": BOX_EPISODES_SHARED,
         },
         BOX_EPISODES_COMMENT,
+        paid="measure",
+        smooth_span="5,000 steps, about 8 episodes",
+        start_tenth=True,
+    ),
+    _lamp_experiment(
+        "box_trials",
+        "Box pushing toward one light, in trials as the papers'",
+        "one lamp",
+        BOX_TRIALS,
+        {"push-ahead reward": BOX_TRIALS_AHEAD},
+        BOX_TRIALS_COMMENT,
         paid="measure",
         smooth_span="5,000 steps, about 8 episodes",
         start_tenth=True,
@@ -2023,6 +2056,14 @@ CLAIMS = [
         "reward the robot senses); and 6 robots sharing the narrow corridor for 40,000 "
         "steps, light-drive reward, in the same episodes",
         _judge_lamps("episodes", ("SK f reward", "push-ahead reward", "one shared corridor")),
+    ),
+    Claim(
+        "the same, in the papers' own trial: one lamp, one box ahead of the robot",
+        "box_trials",
+        "the 24 lanes in the 60-s episodes of the row above, for 120,000 steps, with one "
+        "lamp at the far end, always lit, and the lane's box on its centre line ahead of "
+        "the robot, put back every episode; the papers' measure and the push-ahead reward",
+        _judge_lamps("one lamp", ("push-ahead reward",)),
     ),
 ]
 
