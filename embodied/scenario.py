@@ -105,7 +105,10 @@ class Scenario:
 
     def warnings(self, cfg: Config, keys: Iterable[str]) -> list[str]:
         """One line per key the user set (dotted) that ``cfg`` never reads: the library's
-        (:func:`~embodied.config.ignored`) and this scenario's (``ignored``)."""
+        (:func:`~embodied.config.ignored`) and this scenario's (``ignored``). The arena is
+        built first, so that a configuration the scenario refuses gets its one error
+        (:class:`~embodied.config.ConfigError`) and no warnings before it."""
+        self.build_arena(cfg)
         keys = list(keys)
         own = self.ignored(cfg, keys) if self.ignored is not None else []
         return [*ignored(cfg, keys), *own]

@@ -257,6 +257,25 @@ def test_survival_task_keys_it_never_reads_are_warned_about(tmp_path, capsys):
     assert err.count("warning: task.food_items has no effect") == 1
 
 
+def test_a_refused_configuration_gets_its_error_and_no_warnings(tmp_path, capsys):
+    """Lanes with line of sight would be warned about; with a robot count the lanes
+    refuse, the user sees the one error line only, from run and sweep alike."""
+    lanes = ["--set", "task.lanes=3", "--set", "robots.count=4", "--steps", "2", "--no-rrd"]
+    assert main(["run", "box_pushing", *lanes, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [
+        "error: robots.count = 4: equal to task.lanes (3): one robot in each lane"
+    ]
+    sweep = ["sweep", "box_pushing", "--seeds", "1", *lanes[:4], "--steps", "2"]
+    assert main([*sweep, "--out", str(tmp_path / "sw")]) == 2
+    err = capsys.readouterr().err
+    assert "warning" not in err and "robots.count = 4: equal to task.lanes (3)" in err
+    assert not (tmp_path / "run").exists() and not (tmp_path / "sw").exists()
+    good = ["--set", "task.lanes=3", "--set", "robots.count=3", "--steps", "2", "--no-rrd"]
+    assert main(["run", "box_pushing", *good, "--out", str(tmp_path / "ok")]) == 0
+    assert "warning: task.lanes = 3 with exchange.line_of_sight = true" in capsys.readouterr().err
+
+
 def test_run_shortcuts_read_their_value_as_set_does():
     """``--seed 2.0`` is ``--set run.seed=2.0`` (an integral value), for every shortcut."""
     import argparse
