@@ -374,7 +374,54 @@ both vehicles, stated before these runs (`task.switch` has no effect
 with one lamp). The verdict rule is that of the two-lamp rows: box travel toward the
 lamp at the end of the run above 0 and above no exchange, intervals apart, of the
 better of the two.
-"""
+
+Reproduced, on both. On the papers' measure the box travel rises from 0.033 [0.020,
+0.046] m per robot-minute over the first tenth of the run to 0.204 [0.097, 0.311] over
+the last, against 0.012 [0.006, 0.019] without exchange, with the energy at 0.79 against
+0.13; every run ends above the highest no-exchange run (0.023), the lowest at 0.062.
+That is level with the light-only vehicle, 0.186 [0.168, 0.203], which pushed three
+times as much as PGTA in the two-lamp episodes of the section above: in the papers' own
+trial evolution reaches the hand-made phototaxis by the end of the run, and its curves
+are still rising there (figure). On the push-ahead reward, which the robots sense
+themselves, the box travel ends at 0.250 [0.042, 0.458], from 0.021 [0.009, 0.033], and
+the runs split: three end at 0.58 to 0.73, three to four times the vehicle; three at
+0.09 to 0.21; four at 0.017 to 0.034, about the no-exchange level (its highest run
+0.023). The Braitenberg vehicle, which reads its IR sensors too and steers around the
+box, pushes 0.005.
+
+Frozen in the same episodes (`embodied validate RUN --trials 2 --steps 12000 --seed 777
+--no-baseline`; the no-exchange runs' genomes are the random initial ones), the final
+genomes push as they did while evolving:
+
+| run | papers' measure, first tenth | papers' measure, last tenth | push-ahead, first tenth | push-ahead, last tenth | no exchange, last tenth | light-only vehicle, last tenth | papers' measure, frozen | push-ahead, frozen | random, frozen |
+|---|---|---|---|---|---|---|---|---|---|
+| 0 | 0.067 | 0.237 | 0.024 | 0.726 | 0.019 | 0.190 | 0.222 | 0.694 | 0.019 |
+| 1 | 0.008 | 0.062 | 0.039 | 0.034 | 0.023 | 0.223 | 0.022 | 0.033 | 0.011 |
+| 2 | 0.026 | 0.344 | 0.051 | 0.094 | 0.006 | 0.178 | 0.376 | 0.069 | 0.014 |
+| 3 | 0.047 | 0.137 | -0.002 | 0.023 | 0.017 | 0.150 | 0.135 | 0.042 | 0.012 |
+| 4 | 0.034 | 0.272 | 0.005 | 0.575 | 0.008 | 0.167 | 0.163 | 0.648 | 0.005 |
+| 5 | 0.019 | 0.182 | 0.005 | 0.017 | 0.013 | 0.197 | 0.172 | 0.032 | 0.012 |
+| 6 | 0.010 | 0.088 | 0.011 | 0.675 | 0.001 | 0.180 | 0.098 | 0.648 | 0.006 |
+| 7 | 0.038 | 0.537 | 0.018 | 0.213 | 0.021 | 0.217 | 0.430 | 0.200 | 0.003 |
+| 8 | 0.032 | 0.088 | 0.032 | 0.111 | -0.003 | 0.198 | 0.051 | 0.031 | -0.003 |
+| 9 | 0.050 | 0.092 | 0.031 | 0.032 | 0.020 | 0.155 | 0.131 | 0.028 | 0.024 |
+| mean [95 %] | 0.033 [0.020, 0.046] | 0.204 [0.097, 0.311] | 0.021 [0.009, 0.033] | 0.250 [0.042, 0.458] | 0.012 [0.006, 0.019] | 0.186 [0.168, 0.203] | 0.180 [0.086, 0.274] | 0.242 [0.031, 0.453] | 0.010 [0.005, 0.016] |
+
+Frozen, the papers' measure pushes 0.180 [0.086, 0.274] and the push-ahead reward 0.242
+[0.031, 0.453] against 0.010 [0.005, 0.016] for random genomes (paired differences 0.170
+[0.076, 0.264] and 0.232 [0.021, 0.444]); the three fast pushers of the push-ahead
+reward stay fast (0.65 to 0.69).
+
+With two lamps the same two conditions pushed a third as much (0.072 and 0.080, section
+above). Our reading, not measured: there the near lamp lights half-way through every
+episode, so that half of each trial asks the robot to bring its box back, from wherever
+the first half left it; here every trial is the one the robot evolved for, a box ahead
+and the lamp beyond it. So the claim is reproduced in the papers' own trial, on their
+measure and on a reward the robots sense themselves: PGTA evolves box pushing toward the
+light, level with a hand-made light-seeking vehicle on the papers' measure and, in three
+runs of ten, well beyond it on the robots' own reward. What it needs, as in the section
+above, is the trial, the arena put back every minute.
+"""  # noqa: E501 (a table of runs)
 
 BOX_EPISODES_COMMENT = """
 A central generational GA on the 24 lanes, paid the same measure as the section above,
@@ -1665,12 +1712,15 @@ send floor, found the same: 0.40 kept from the end poses, 0.17 from random ones.
 
 @dataclass(frozen=True)
 class Claim:
-    """One published claim, where we test it, and how its verdict follows from our numbers."""
+    """One setting in which we test a published claim, and how its verdict follows from
+    our numbers. Claims with the same ``claim`` text are settings of one published claim;
+    ``label`` says what sets this one apart, in the table of settings."""
 
     claim: str
     experiment: str
     setting: str
     judge: Any  # (stats, derived, extra) -> (our number, verdict)
+    label: str = ""
 
 
 def _overlap(a: tuple, b: tuple) -> bool:
@@ -1938,6 +1988,12 @@ def _judge_box(st, dv, ex):
     )
 
 
+MEDEA_CLAIM = (
+    "mEDEA populations persist and evolve energy-harvesting behaviour (Bredeche & Montanier 2010)"
+)
+BOX_CLAIM = (
+    "box pushing toward the light evolves (Lee et al. 1998; Sprinkhuizen-Kuyper et al. 2000)"
+)
 CLAIMS = [
     Claim(
         "PGTA evolves phototaxis comparable to a hand-designed controller "
@@ -1947,26 +2003,26 @@ CLAIMS = [
         _judge_phototaxis,
     ),
     Claim(
-        "mEDEA populations persist and evolve energy-harvesting behaviour "
-        "(Bredeche & Montanier 2010)",
+        MEDEA_CLAIM,
+        "survival",
+        "40 robots, 40,000 steps, food: 160 items worth a quarter battery, regrow 10 s, "
+        "20-s battery; station use read as the harvest rate",
+        _judge_survival_food,
+        "energy points that are consumed and reappear (roborobo's energy items)",
+    ),
+    Claim(
+        MEDEA_CLAIM,
         "survival",
         "40 robots, 40,000 steps (100 generations), 8 stations",
         _judge_survival,
+        "charging stations that never empty (the survival scenario's default)",
     ),
     Claim(
-        "the same, with energy points that are consumed and reappear (Bredeche & "
-        "Montanier 2010; roborobo's energy items)",
-        "survival",
-        "40 robots, 40,000 steps, food: 160 items worth a quarter battery, regrow 10 s, "
-        "20-s battery; item 2's on-station fraction read as the harvest rate",
-        _judge_survival_food,
-    ),
-    Claim(
-        "the same, with charging stations that run empty and come back (Bredeche & "
-        "Montanier 2010's energy points, at fixed places)",
+        MEDEA_CLAIM,
         "survival",
         "40 robots, 40,000 steps, 8 stations holding 800 each, dark 30 s once empty",
         _judge_stations(SURVIVAL_RESERVE_LABEL, "validation_reserve"),
+        "charging stations that run empty and come back (energy points at fixed places)",
     ),
     Claim(
         "fast straight motion, about 3/4 speed near obstacles (Floreano & Mondada 1994)",
@@ -1987,37 +2043,53 @@ CLAIMS = [
         _judge_cleaning,
     ),
     Claim(
-        "box pushing toward the light evolves (Lee et al. 1998; Sprinkhuizen-Kuyper et al. 2000)",
+        BOX_CLAIM,
+        "box_trials",
+        "24 lanes 0.3 m wide, walled apart, one robot each, genes between lanes without "
+        "line of sight (range 2 m), 120,000 steps in 60-s episodes (task.episode: every "
+        "minute the box back at its start, the robot at a fresh start place); one lamp at "
+        "the far end, always lit, the lane's one box on its centre line ahead of the robot; "
+        "the papers' measure (a net 0.0025 asked) and the push-ahead reward",
+        _judge_lamps("one lamp", ("push-ahead reward",)),
+        "the papers' own trial: one robot, one box ahead of it, one lamp, in episodes",
+    ),
+    Claim(
+        BOX_CLAIM,
         "box_pushing",
         "6 robots, 40,000 steps, local internal reward",
         _judge_box,
+        "6 robots sharing the corridor with 4 boxes (the box_pushing scenario's default)",
     ),
     Claim(
-        "the same, with boxes that reappear at the far end once delivered at the light",
+        BOX_CLAIM,
         "box_respawn",
         "6 robots, 40,000 steps, task.respawn (goal 0.3 m from the lamp end), Lee's or "
         "the light reward",
         _judge_box_respawn,
+        "boxes that reappear at the far end once delivered at the light",
     ),
     Claim(
-        "the same, with two lamps lit in turn so that pushing toward the light never ends",
+        BOX_CLAIM,
         "box_lamps",
         "6 robots, 40,000 steps, task.lamps = alternate (one lamp at each end, 120 s "
         "each), 12 boxes that reappear in the middle, light-drive reward (threshold 0.03, "
         "k 4)",
         _judge_lamps("two lamps"),
+        "two lamps lit in turn, so that pushing toward the light never ends",
     ),
     Claim(
-        "the same, in a corridor half as wide with one box",
+        BOX_CLAIM,
         "box_narrow",
-        "as above, in a corridor 0.3 m wide with 1 box that starts on its centre line and "
+        "6 robots, 40,000 steps, two lamps lit in turn (120 s each), in a corridor 0.3 m "
+        "wide with 1 box that starts on its centre line and "
         "reappears anywhere across it (box 0.1 m, robots 0.055 m across); light-drive "
         "reward, and the light "
         "and push rewards (nothing for driving; the push reward needs the bumper's contact)",
         _judge_lamps("narrow corridor", ("light reward", "push reward")),
+        "two lamps, a corridor half as wide with one box",
     ),
     Claim(
-        "the same, one robot alone with its box in each of six (or 24) lanes",
+        BOX_CLAIM,
         "box_lanes",
         "six corridors 0.3 m wide side by side (task.lanes = 6), walled apart, one robot and "
         "one box each, own lamps; genes between lanes without line of sight (range 2 m); "
@@ -2032,11 +2104,13 @@ CLAIMS = [
                 "push-ahead reward, 24 lanes, 60-s lamps",
             ),
         ),
+        "two lamps, one robot alone with its box in each of six (or 24) lanes",
     ),
     Claim(
-        "the same, each robot paid the papers' own measure of success",
+        BOX_CLAIM,
         "box_external",
-        "the six lanes with 30-s lamps; task.fitness = local_external: the distance the "
+        "six lanes 0.3 m wide, one robot and one box each, two lamps lit in turn (30 s "
+        "each); task.fitness = local_external: the distance the "
         "robot's own box moved toward the lit lamp (signed), over its top-speed stride, read "
         "by the arena as the papers' did (not a reward a robot senses), a net 0.01 of top "
         "speed asked; and 24 lanes for 120,000 steps, a net 0.0025 asked; the same two "
@@ -2045,75 +2119,122 @@ CLAIMS = [
             "papers' measure",
             ("24 lanes, 120,000 steps", "SK f reward", "SK f reward, 24 lanes, 120,000 steps"),
         ),
+        "two lamps, lanes, each robot paid the papers' own measure of success",
     ),
     Claim(
-        "the same, in episodes that start over as the papers' trials did",
+        BOX_CLAIM,
         "box_episodes",
-        "the 24 lanes of the row above, for 120,000 steps, with task.episode = 60: every "
+        "24 lanes 0.3 m wide, one robot and one box each, two lamps lit in turn (30 s "
+        "each), for 120,000 steps, with task.episode = 60: every "
         "minute each box goes back to its start place and each robot to a fresh place of "
         "its start region, the far lamp lit, genomes and energies carry on; the papers' "
         "measure (a net 0.0025 asked), the SK f reward, and the push-ahead reward (a "
         "reward the robot senses); and 6 robots sharing the narrow corridor for 40,000 "
         "steps, light-drive reward, in the same episodes",
         _judge_lamps("episodes", ("SK f reward", "push-ahead reward", "one shared corridor")),
-    ),
-    Claim(
-        "the same, in the papers' own trial: one lamp, one box ahead of the robot",
-        "box_trials",
-        "the 24 lanes in the 60-s episodes of the row above, for 120,000 steps, with one "
-        "lamp at the far end, always lit, and the lane's box on its centre line ahead of "
-        "the robot, put back every episode; the papers' measure and the push-ahead reward",
-        _judge_lamps("one lamp", ("push-ahead reward",)),
+        "two lamps, lanes, in episodes that start over as the papers' trials did",
     ),
 ]
 
 
-def _old_rows(path: Path) -> dict[str, str]:
-    """The rows of an existing reproduction table by claim (kept for experiments not re-run)."""
+def _old_rows(path: Path) -> dict[str, tuple[str, str]]:
+    """(our number, verdict) of each setting in an existing results.md, by its setting
+    text (kept for experiments not re-run); a row of the table of settings wins over the
+    claim's row above it, whose verdict says how many settings there were."""
     if not path.exists():
         return {}
+    settings = {c.setting for c in CLAIMS}
     rows = {}
     for line in path.read_text().splitlines():
-        for c in CLAIMS:
-            if line.startswith(f"| {c.claim} |") and "not run in this regeneration" not in line:
-                rows[c.claim] = line
+        cells = line.split(" | ")
+        if len(cells) != 4 or "not run in this regeneration" in line:
+            continue
+        setting = cells[1].removesuffix(KEPT_ROW)
+        if setting in settings:
+            rows[setting] = (cells[2], cells[3].removesuffix(" |").split(BEST_OF)[0])
     return rows
 
 
 KEPT_ROW = " *(previous regeneration)*"
+BEST_OF = " (the best of "
+
+
+def _grade(verdict: str) -> int:
+    """2 reproduced, 1 partly, 0 not reproduced or not run."""
+    return 2 if verdict.startswith("reproduced") else 1 if verdict.startswith("partly") else 0
+
+
+def _setting_rows(
+    results: dict[str, tuple], extra: dict[str, Any], old: dict[str, tuple[str, str]]
+) -> list[tuple[Claim, str, str, str]]:
+    """(claim, setting cell, our number, verdict) of every setting in CLAIMS."""
+    out = []
+    for c in CLAIMS:
+        if c.experiment in results:
+            st, dv = results[c.experiment]
+            try:
+                num, verdict = c.judge(st, dv, extra)
+            except (KeyError, IndexError):
+                num, verdict = "incomplete runs", "-"
+            out.append((c, c.setting, num, verdict))
+        elif c.setting in old:
+            out.append((c, c.setting + KEPT_ROW, *old[c.setting]))
+        else:
+            out.append((c, c.setting, "not run in this regeneration", "-"))
+    return out
 
 
 def reproduction_table(
-    results: dict[str, tuple], extra: dict[str, Any], old: dict[str, str] | None = None
+    results: dict[str, tuple], extra: dict[str, Any], old: dict[str, tuple[str, str]] | None = None
 ) -> str:
-    """The table at the top of results.md: one row per published claim."""
+    """The table at the top of results.md, one row per published claim, and the table of
+    every setting of the claims we tested in more than one. A claim's row shows its
+    setting of the highest verdict (the first of equals) and counts its settings; the
+    rule is fixed, so a claim with many settings is not read from its best alone: the
+    second table gives each one its own verdict."""
+    rows = _setting_rows(results, extra, old or {})
+    groups: dict[str, list[tuple[Claim, str, str, str]]] = {}
+    for row in rows:
+        groups.setdefault(row[0].claim, []).append(row)
     lines = [
         "## Reproduction of the published claims",
         "",
-        "Our number is the mean over seeds with its 95 % interval (end = last 10 % of the "
-        "run); the verdict follows from the intervals by the rule in `docs/make_results.py`.",
+        "One row per published claim. Our number is the mean over seeds with its 95 % "
+        "interval (end = last 10 % of the run); the verdict follows from the intervals by "
+        "the rule in `docs/make_results.py`. Where we tested a claim in several settings, "
+        "its row shows the setting with the highest verdict (reproduced, then partly, then "
+        "not reproduced; of equals the first listed, and the setting nearest the paper's "
+        "is listed first) and counts the verdicts of all of them; the table after this "
+        "one gives every setting with its own.",
         "",
         "| claim (source) | our setting | our number | verdict |",
         "|---|---|---|---|",
     ]
-    for c in CLAIMS:
-        if c.experiment not in results:
-            kept = (old or {}).get(c.claim)
-            if kept:
-                cells = kept.split(" | ")
-                if not cells[1].endswith(KEPT_ROW):
-                    cells[1] += KEPT_ROW
-                lines.append(" | ".join(cells))
-            else:
-                lines.append(f"| {c.claim} | {c.setting} | not run in this regeneration | - |")
-            continue
-        st, dv = results[c.experiment]
-        try:
-            num, verdict = c.judge(st, dv, extra)
-        except (KeyError, IndexError):
-            num, verdict = "incomplete runs", "-"
-        lines.append(f"| {c.claim} | {c.setting} | {num} | {verdict} |")
+    for claim, group in groups.items():
+        best = max(group, key=lambda r: _grade(r[3]))  # max keeps the first of equals
+        _, setting, num, verdict = best
+        if len(group) > 1:
+            counts = [sum(_grade(r[3]) == g for r in group) for g in (2, 1, 0)]
+            said = ", ".join(
+                f"{n} {word}"
+                for n, word in zip(counts, ("reproduced", "partly", "not reproduced"), strict=True)
+                if n
+            )
+            verdict += f"{BEST_OF}{len(group)} settings: {said}; each in the next table)"
+        lines.append(f"| {claim} | {setting} | {num} | {verdict} |")
     lines += [row for _, row in other_rows()]
+    lines += [
+        "",
+        "### Every setting of the claims tested in more than one",
+        "",
+        "| claim: setting | our setting | our number | verdict |",
+        "|---|---|---|---|",
+    ]
+    for claim, group in groups.items():
+        if len(group) > 1:
+            short = claim[claim.index("(") + 1 : -1] if "(" in claim else claim
+            for c, setting, num, verdict in group:
+                lines.append(f"| {short}: {c.label} | {setting} | {num} | {verdict} |")
     lines.append("")
     return "\n".join(lines)
 

@@ -192,7 +192,7 @@ def test_box_respawn_verdict_compares_deliveries_with_no_exchange():
     assert verdict.startswith("not reproduced")
 
 
-@pytest.mark.parametrize("tag", ["two lamps", "narrow corridor", "episodes"])
+@pytest.mark.parametrize("tag", ["two lamps", "narrow corridor", "episodes", "one lamp"])
 def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehicle(tag):
     """The two-lamp rows (12 boxes, and the narrow corridor): "reproduced" when the box
     travel toward the lit lamp per robot-minute is above 0 and above no exchange
@@ -201,9 +201,12 @@ def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehic
     best one's verdict and says which."""
     mr = _make_results()
     key = "external_pushed_per_robot_min"
-    name = {"two lamps": "box_lamps", "narrow corridor": "box_narrow", "episodes": "box_episodes"}[
-        tag
-    ]
+    name = {
+        "two lamps": "box_lamps",
+        "narrow corridor": "box_narrow",
+        "episodes": "box_episodes",
+        "one lamp": "box_trials",
+    }[tag]
     judge = next(c.judge for c in mr.CLAIMS if c.experiment == name)
     conditions = next(e.conditions for e in mr.EXPERIMENTS if e.name == name)
     assert {f"PGTA, {tag}", f"no exchange, {tag}", f"baseline, {tag}"} <= set(conditions)
@@ -233,6 +236,47 @@ def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehic
         st["PGTA, narrow corridor, push reward"][key] = ((0.0,) * 3, (0.05, 0.01, 0.09))
         _, verdict = judge(st, {}, {})
         assert verdict.startswith("partly") and "only with push reward" in verdict
+
+
+def test_reproduction_table_gives_each_claim_one_row_and_every_setting_its_own(
+    tmp_path, monkeypatch
+):
+    """One row per published claim: a claim tested in several settings shows the one of
+    the highest verdict (the first of equals) and counts the verdicts of all; the table
+    of settings lists each with its own verdict; a setting not re-run keeps its number
+    and verdict from the previous results.md, without the count."""
+    mr = _make_results()
+    monkeypatch.setattr(mr, "other_rows", lambda: [])
+
+    def says(verdict):
+        return lambda st, dv, ex: (f"n={st['x']}", verdict)
+
+    claims = [
+        mr.Claim("one claim (A 2000)", "a", "setting a", says("partly: a")),
+        mr.Claim("two claims (B 2001)", "b1", "setting b1", says("not reproduced: b1"), "b one"),
+        mr.Claim("two claims (B 2001)", "b2", "setting b2", says("reproduced: b2"), "b two"),
+        mr.Claim("two claims (B 2001)", "b3", "setting b3", says("reproduced: b3"), "b three"),
+    ]
+    monkeypatch.setattr(mr, "CLAIMS", claims)
+    results = {k: ({"x": k}, {}) for k in ("a", "b1", "b2", "b3")}
+    text = mr.reproduction_table(results, {})
+    main, settings = text.split("### Every setting")
+    assert main.count("| one claim (A 2000) |") == main.count("| two claims (B 2001) |") == 1
+    assert "| two claims (B 2001) | setting b2 | n=b2 | reproduced: b2 (the best of 3 " in main
+    assert "settings: 2 reproduced, 1 not reproduced; each in the next table) |" in main
+    assert "| one claim (A 2000) | setting a | n=a | partly: a |" in main
+    assert "setting a" not in settings
+    for k, label in (("b1", "b one"), ("b2", "b two"), ("b3", "b three")):
+        assert f"| B 2001: {label} | setting {k} | n={k} |" in settings
+    old = tmp_path / "results.md"
+    old.write_text(text)
+    kept = mr.reproduction_table({"a": results["a"]}, {}, mr._old_rows(old))
+    row = "| two claims (B 2001) | setting b2 *(previous regeneration)* | n=b2 | reproduced: b2"
+    assert row + " (the best of 3 settings: 2 reproduced" in kept
+    assert kept.count("(the best of ") == 1
+    assert "| B 2001: b two | setting b2 *(previous regeneration)* | n=b2 | reproduced: b2 |" in (
+        kept
+    )
 
 
 def test_held_out_line_reads_only_the_replicates_the_sweep_did_not_use(tmp_path):
