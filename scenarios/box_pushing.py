@@ -43,7 +43,9 @@ local, internal or external, and four of ours:
     something square ahead (:func:`local_push_ahead`). Alone in a lane
     (``task.lanes``) the robots earned ``local_push`` by driving along a lane wall,
     touching it, which one front sensor sees and the other does not. With 24 lanes and
-    episodes (``task.episode = 60``) PGTA evolves pushing on it (docs/results.md).
+    episodes (``task.episode = 60``) PGTA evolves pushing on it, and most in the
+    papers' own trial (one lamp, one box ahead of the robot): 0.250 m of box travel per
+    robot-minute against 0.012 without exchange (docs/results.md).
 ``local_external``
     the true velocity of the robot's own box toward the lit lamp, per step:
     Sprinkhuizen-Kuyper et al.'s local external fitness, the papers' measure of
@@ -62,7 +64,9 @@ local, internal or external, and four of ours:
     explanation. With 24 lanes PGTA
     selects it (energy 0.17 against 0.01 without exchange) and the boxes still do not
     go toward the lit lamp measurably; with episodes (``task.episode = 60``) the boxes
-    do (0.072 m per robot-minute against 0.008 without exchange, docs/results.md).
+    do (0.072 m per robot-minute against 0.008 without exchange), and in the papers'
+    own trial, one lamp and one box ahead of the robot, 0.204 against 0.012, level with
+    a vehicle that drives toward the light (docs/results.md).
 ``global_external``
     Sprinkhuizen-Kuyper's global external fitness ``f = d(B_T, B_0) - d(B_T, R_T) / 2``
     (box displacement minus half the distance from box to robot at the end of a trial),

@@ -113,7 +113,7 @@ def _small(cmd: str, work: Path, run_dir: Path) -> list[str]:
     if runs and "--list-config" not in args:
         if "--steps" not in args:
             args += ["--steps", SMALL["--steps"]]
-        if "--robots" not in args:
+        if "--robots" not in args and not any(a.startswith("robots.count=") for a in args):
             args += ["--robots", SMALL["--robots"]]
         if "--out" not in args:
             args += ["--out", str(work / f"run-{abs(hash(cmd)) % 10**6}")]
@@ -205,3 +205,30 @@ def test_the_survival_condition_commands_are_the_judged_conditions(marker, prese
     got = parse_set(sets)
     want = getattr(scenarios.survival, preset)
     assert {k: list(v) if isinstance(v, tuple) else v for k, v in got.items()} == want
+
+
+def test_the_box_trial_command_is_the_judged_condition():
+    """The README's box-pushing trial command is results.md's push-ahead condition of the
+    papers' own trial (but for task.switch, which one lamp never uses), and the same
+    configuration once resolved."""
+    import shlex
+
+    from embodied.config import parse_set
+    from embodied.scenario import get_scenario
+
+    sys.path.insert(0, str(ROOT / "docs"))
+    import make_results
+
+    line = next(c for c in shell_commands() if "task.lanes=24" in c and "episode" in c)
+    words = shlex.split(line)
+    got = parse_set([words[i + 1] for i, w in enumerate(words) if w == "--set"])
+    want = {k: v for k, v in make_results.BOX_TRIALS_AHEAD.items() if k != "task.switch"}
+    sc = get_scenario("box_pushing")
+    assert sc.config(got).to_dict()["task"] == {
+        **sc.config(want).to_dict()["task"],
+        "switch": sc.config({}).task.switch,
+    }
+    drop = ("task",)
+    a = {k: v for k, v in sc.config(got).to_dict().items() if k not in drop}
+    b = {k: v for k, v in sc.config(want).to_dict().items() if k not in drop}
+    assert a == b
