@@ -2203,9 +2203,10 @@ def reproduction_table(
         "interval (end = last 10 % of the run); the verdict follows from the intervals by "
         "the rule in `docs/make_results.py`. Where we tested a claim in several settings, "
         "its row shows the setting with the highest verdict (reproduced, then partly, then "
-        "not reproduced; of equals the first listed, and the setting nearest the paper's "
-        "is listed first) and counts the verdicts of all of them; the table after this "
-        "one gives every setting with its own.",
+        "not reproduced; of equals the first listed, and we list first the setting we "
+        "take to be nearest the paper's: for mEDEA roborobo's energy items, for box "
+        "pushing one robot with one box and one lamp, in trials) and counts the verdicts "
+        "of all of them; the table after this one gives every setting with its own.",
         "",
         "| claim (source) | our setting | our number | verdict |",
         "|---|---|---|---|",
