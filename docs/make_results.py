@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 import textwrap
 import time
@@ -864,12 +865,15 @@ lamp.
     ),
     Experiment(
         name="phototaxis_arrival",
+        seeds={"baseline": 3},
         scenario="phototaxis",
         title="Phototaxis on the sparse arrival reward (10^5 steps)",
         conditions={  # PGTA's published rules, with and without a send floor
             "PGTA": PUBLISHED,
             "PGTA, send floor 0.1": {**PUBLISHED, "exchange.send_floor": 0.1},
             "no exchange": {"exchange.protocol": "none"},
+            # added 2026-12-24, with the claim row below, stated before its runs
+            "baseline": BASELINE,
         },
         fixed={"task.reward": "arrival", "run.steps": 100_000, "record.every": 500},
         metrics={
@@ -1315,6 +1319,9 @@ def run_experiment(
             if (out / "sweep.json").exists():
                 reuse_runs(plan, out, reuse, quiet)
         summary = run_sweep(plan, out, workers=workers, quiet=quiet)
+        if "interrupted" in summary:  # SIGINT or SIGTERM: stop here, the same command resumes
+            print(f"stopped by {summary['interrupted']}: run the same command to go on")
+            raise SystemExit(128 + signal.Signals[summary["interrupted"]].value)
         if summary["failed"]:
             raise SystemExit(f"{exp.name} / {label}: {summary['failed']} runs failed; see {out}")
 
@@ -1737,6 +1744,25 @@ def _judge_phototaxis(st, dv, ex):
     return num, "not reproduced: below the hand-designed vehicle"
 
 
+def _judge_arrival(st, dv, ex):
+    """The arrival reward: robots arriving at the lamp per minute, the better of the two
+    PGTA conditions against no exchange and the vehicle. Reproduced when above no
+    exchange (intervals apart) and not below the vehicle; partly when above no exchange
+    but below the vehicle; not reproduced when not above no exchange."""
+    key = "external_arrivals_per_min"
+    q, b = st["no exchange"][key][1], st["baseline"][key][1]
+    runs = {c: st[c][key][1] for c in ("PGTA", "PGTA, send floor 0.1")}
+    num = "arrivals per robot-minute " + "; ".join(f"{c} {_fmt(*v)}" for c, v in runs.items())
+    num += f" (no exchange {_fmt(*q)}, vehicle {_fmt(*b)})"
+    best = max(runs.values(), key=lambda v: (v[1] > q[2], v[0]))
+    vs = _versus(best, b, "the hand-designed vehicle")
+    if best[1] > q[2]:
+        if best[2] < b[1]:
+            return num, f"partly: more arrivals than without exchange; {vs}"
+        return num, f"reproduced: more arrivals than without exchange; {vs}"
+    return num, f"not reproduced: no more arrivals than without exchange; {vs}"
+
+
 SURVIVAL_RISES = ("external_on_station_fraction", "external_time_alive_s")
 
 
@@ -1988,6 +2014,10 @@ def _judge_box(st, dv, ex):
     )
 
 
+PHOTOTAXIS_CLAIM = (
+    "PGTA evolves phototaxis comparable to a hand-designed controller "
+    "(Watson, Ficici & Pollack 2002)"
+)
 MEDEA_CLAIM = (
     "mEDEA populations persist and evolve energy-harvesting behaviour (Bredeche & Montanier 2010)"
 )
@@ -1996,11 +2026,20 @@ BOX_CLAIM = (
 )
 CLAIMS = [
     Claim(
-        "PGTA evolves phototaxis comparable to a hand-designed controller "
-        "(Watson, Ficici & Pollack 2002)",
+        PHOTOTAXIS_CLAIM,
         "phototaxis",
         "20 robots, 30,000 steps, accept exponent 4, send floor 0.1",
         _judge_phototaxis,
+        "near the lamp, the reward for light read by the robot (the scenario's default)",
+    ),
+    Claim(
+        PHOTOTAXIS_CLAIM,
+        "phototaxis_arrival",
+        "20 robots, 100,000 steps, task.reward = arrival (paid for reaching the lamp "
+        "after being away), PGTA's published acceptance (k 1) with and without a send "
+        "floor of 0.1",
+        _judge_arrival,
+        "the sparse arrival reward, as going to the lamp again and again",
     ),
     Claim(
         MEDEA_CLAIM,

@@ -238,6 +238,29 @@ def test_box_lamps_verdict_compares_the_push_rate_with_no_exchange_and_the_vehic
         assert verdict.startswith("partly") and "only with push reward" in verdict
 
 
+def test_arrival_verdict_asks_for_more_arrivals_than_without_exchange():
+    """The arrival setting of the phototaxis claim: the better PGTA condition must arrive
+    more often than no exchange (intervals apart) to count, and is "partly" while below
+    the vehicle."""
+    mr = _make_results()
+    key = "external_arrivals_per_min"
+
+    def stats(pgta, floor, none, vehicle):
+        cells = {"PGTA": pgta, "PGTA, send floor 0.1": floor, "no exchange": none}
+        return {k: {key: ((0.0,) * 3, v)} for k, v in {**cells, "baseline": vehicle}.items()}
+
+    none, low = (0.1, 0.05, 0.15), (0.12, 0.0, 0.3)
+    num, verdict = mr._judge_arrival(stats(low, (0.5, 0.3, 0.7), none, (0.6, 0.5, 0.7)), {}, {})
+    assert verdict == (
+        "reproduced: more arrivals than without exchange; level with the hand-designed vehicle"
+    )
+    assert "PGTA, send floor 0.1 0.500 [0.300, 0.700]" in num and "vehicle 0.600" in num
+    _, verdict = mr._judge_arrival(stats(low, (0.3, 0.2, 0.4), none, (0.6, 0.5, 0.7)), {}, {})
+    assert verdict.startswith("partly") and "below the hand-designed vehicle" in verdict
+    _, verdict = mr._judge_arrival(stats(low, low, none, (0.6, 0.5, 0.7)), {}, {})
+    assert verdict.startswith("not reproduced: no more arrivals")
+
+
 def test_reproduction_table_gives_each_claim_one_row_and_every_setting_its_own(
     tmp_path, monkeypatch
 ):
