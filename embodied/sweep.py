@@ -23,13 +23,16 @@ second sweep (or run) on the same folder is refused before it touches anything.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import itertools
 import json
 import math
+import multiprocessing
 import os
 import shutil
+import signal
 import sys
 import tarfile
 import tempfile
@@ -199,9 +202,12 @@ def _execute_batch(scenario_ref: Any, overrides: list[dict[str, Any]], outs: lis
     from embodied.scenario import get_scenario
 
     t0 = time.perf_counter()
+    if _STOPPING is not None and _STOPPING.is_set():
+        return {"runs": [{"status": "skipped", "error": None, "wall_time_s": 0.0}] * len(outs)}
     try:
         sc = get_scenario(scenario_ref) if isinstance(scenario_ref, str) else scenario_ref
         res = run_batch(sc, [sc.config(o) for o in overrides], [Path(o) for o in outs], force=True)
+        _orphaned()
         wall = time.perf_counter() - t0
         return {
             "runs": [
@@ -219,6 +225,85 @@ def _execute_batch(scenario_ref: Any, overrides: list[dict[str, Any]], outs: lis
         return {"runs": [err] * len(outs)}
 
 
+class _SweepStop:
+    """SIGINT or SIGTERM to a local sweep (a signal handler, and the sweep's stop flag).
+
+    The first signal is noted and passed on, as SIGTERM, to the worker processes, whose
+    runs stop at their next step with a checkpoint (the runner's own handling); no
+    further run starts. A run that comes back interrupted because its worker got a
+    signal itself (Ctrl-C reaches the whole process group) stops the sweep the same way.
+    Before, the main process died of SIGTERM and its workers ran on, orphaned, to the
+    end of their runs; the same command now resumes the sweep where it stopped."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.event = multiprocessing.get_context().Event()  # read by the workers
+
+    def __call__(self, signum: int, frame: Any = None) -> None:
+        if self.signum is None:
+            self.signum = signum
+            self.event.set()
+            self.pass_on()
+
+    def pass_on(self) -> None:
+        """SIGTERM to every worker: a running run stops (later signals it ignores), an
+        idle worker ignores it. Sent again while the sweep waits, for a run that had
+        not yet set up its handler the first time."""
+        for child in multiprocessing.active_children():
+            with contextlib.suppress(OSError):
+                os.kill(child.pid, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _stop_on_signals(stop: _SweepStop):
+    """Route SIGINT and SIGTERM of the main process to ``stop`` while a sweep runs."""
+    old = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError):  # not the main thread: signals stay as they are
+            old[sig] = signal.signal(sig, stop)
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+PR_SET_PDEATHSIG = 1  # prctl(2)
+
+
+_STOPPING: Any = None  # in a pool worker, the sweep's stop event
+_SWEEP_PID = 0  # in a pool worker, the sweep's process
+
+
+def _worker_init(stopping: Any = None) -> None:
+    """A pool worker ignores SIGINT and SIGTERM between runs (the runner handles them
+    during a run, and the sweep passes them on), starts no run once the sweep is
+    stopping (``stopping``, an event), and on Linux gets SIGTERM when the sweep's
+    process dies, even of SIGKILL: a run then stops with its checkpoint and the worker
+    exits after it (:func:`_orphaned`), an idle worker at once."""
+    global _STOPPING, _SWEEP_PID
+    _STOPPING, _SWEEP_PID = stopping, os.getppid()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _between_runs)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    _orphaned()  # the sweep died before prctl
+
+
+def _between_runs(signum: int, frame: Any) -> None:
+    """A worker's signal handler between runs: ignored, unless the sweep is gone."""
+    _orphaned()
+
+
+def _orphaned() -> None:
+    """End a pool worker whose sweep process is gone (its result has no reader)."""
+    if _SWEEP_PID and os.getppid() != _SWEEP_PID:
+        os._exit(1)
+
+
 def _status(folder: Path) -> str:
     try:
         return json.loads((folder / "summary.json").read_text())["status"]
@@ -232,6 +317,8 @@ def _execute(scenario_ref: Any, overrides: dict[str, Any], out: str, resume: boo
     from embodied.scenario import get_scenario
 
     t0 = time.perf_counter()
+    if _STOPPING is not None and _STOPPING.is_set():
+        return {"status": "skipped", "error": None, "wall_time_s": 0.0}
     try:
         sc = get_scenario(scenario_ref) if isinstance(scenario_ref, str) else scenario_ref
         cfg = sc.config(overrides)
@@ -248,6 +335,7 @@ def _execute(scenario_ref: Any, overrides: dict[str, Any], out: str, resume: boo
             ),
         )
         s = res.summary
+        _orphaned()
         return {
             "status": s["status"],
             "error": s.get("error"),
@@ -469,6 +557,7 @@ def _run_sweep_locked(
     prog.done = len(plan["runs"]) - len(todo)
     failures: dict[int, str] = {}
     attempts: dict[int, int] = {}
+    stop = _SweepStop()
 
     def submit(run: dict[str, Any], st: str) -> Any:
         folder = out / run["folder"]
@@ -493,8 +582,12 @@ def _run_sweep_locked(
             prog.done += 1
             failures.pop(run["index"], None)
             return True
+        if result["status"] == "skipped":  # the sweep was stopping: left for the resume
+            return True
         failures[run["index"]] = result.get("error") or result["status"]
-        if result["status"] == "failed" and attempts[run["index"]] < 2:
+        if result["status"] == "interrupted" and backend != "ray":
+            stop(signal.SIGINT)
+        if result["status"] == "failed" and attempts[run["index"]] < 2 and stop.signum is None:
             return False  # retry once
         if result["status"] == "failed":
             prog.failed += 1
@@ -515,26 +608,52 @@ def _run_sweep_locked(
             prog.show()
     elif plan.get("batch", 1) > 1:
         prog.slots = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=prog.slots) as pool:
-            _run_batches(plan, out, ref, todo, pool, prog, failures, attempts)
+        with (
+            _stop_on_signals(stop),
+            ProcessPoolExecutor(
+                max_workers=prog.slots, initializer=_worker_init, initargs=(stop.event,)
+            ) as pool,
+        ):
+            _run_batches(plan, out, ref, todo, pool, prog, failures, attempts, stop)
     else:
         prog.slots = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=prog.slots) as pool:
+        with (
+            _stop_on_signals(stop),
+            ProcessPoolExecutor(
+                max_workers=prog.slots, initializer=_worker_init, initargs=(stop.event,)
+            ) as pool,
+        ):
             pending = {submit(run, st): run for run, st in todo}
             prog.show()
             while pending:
-                ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                ready, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 for fut in ready:
                     run = pending.pop(fut)
                     if not finish(run, fut.result()):
                         pending[submit(run, "failed")] = run
+                _drop_unstarted(pending, stop, prog)
                 prog.show()
     prog.show(final=True)
     summary = report(out)
+    if stop.signum is not None:
+        summary["interrupted"] = signal.Signals(stop.signum).name
+    if stop.signum is not None:  # runs the stop interrupted are not failures
+        failures = {i: e for i, e in failures.items() if e != "interrupted"}
     if failures and not quiet:
         for idx, err in sorted(failures.items()):
             print(f"run {idx} ({plan['runs'][idx]['folder']}) failed: {err}", file=sys.stderr)
     return summary
+
+
+def _drop_unstarted(pending: dict[Any, Any], stop: _SweepStop, prog: Any) -> None:
+    """Once the sweep is stopping, cancel the runs (or batches) that the pool has not
+    handed to a worker (those it has, the workers skip) and pass the stop on again."""
+    if stop.signum is None:
+        return
+    stop.pass_on()
+    for fut in [f for f in pending if f.cancel()]:
+        runs = pending.pop(fut)
+        prog.running -= len(runs) if isinstance(runs, list) else 1
 
 
 def _run_batches(
@@ -546,6 +665,7 @@ def _run_batches(
     prog: Any,
     failures: dict[int, str],
     attempts: dict[int, int],
+    stop: _SweepStop,
 ) -> None:
     """Run the batches that hold an unfinished run, each again from its start (a batch
     is not resumable), a failed batch retried once."""
@@ -573,15 +693,20 @@ def _run_batches(
     pending = {submit(b): b for b in batches}
     prog.show()
     while pending:
-        ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+        ready, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
         for fut in ready:
             runs = pending.pop(fut)
             prog.running -= len(runs)
             results = fut.result()["runs"]
-            if any(r["status"] == "failed" for r in results) and attempts[runs[0]["index"]] < 2:
+            if any(r["status"] == "interrupted" for r in results):
+                stop(signal.SIGINT)
+            failed = any(r["status"] == "failed" for r in results)
+            if failed and attempts[runs[0]["index"]] < 2 and stop.signum is None:
                 pending[submit(runs)] = runs
                 continue
             for run, result in zip(runs, results, strict=True):
+                if result["status"] == "skipped":
+                    continue
                 if result["status"] == "completed":
                     prog.done += 1
                     failures.pop(run["index"], None)
@@ -590,6 +715,7 @@ def _run_batches(
                     prog.failed += result["status"] == "failed"
                     if result["status"] == "failed":
                         _note_failure(out / run["folder"], result)
+        _drop_unstarted(pending, stop, prog)
         prog.show()
 
 
@@ -909,6 +1035,13 @@ def sweep_main(argv: Sequence[str]) -> int:
         return 2
     if not a.quiet:
         _print_summary(summary, a.out)
+    if "interrupted" in summary:
+        print(
+            f"sweep stopped by {summary['interrupted']}: {summary['completed']} of "
+            f"{summary['runs']} runs completed; the same command resumes it",
+            file=sys.stderr,
+        )
+        return 128 + signal.Signals[summary["interrupted"]].value
     return 0 if summary["failed"] == 0 else 1
 
 

@@ -157,6 +157,81 @@ def test_killed_sweep_resumes_and_every_run_completes_once(tmp_path):
         assert steps == sorted(set(steps)) and steps[-1] == 3000
 
 
+def _sweep_processes(out: Path) -> list[int]:
+    """Pids of live processes whose command line names ``out`` (the sweep and workers)."""
+    import os
+
+    pids = []
+    for d in Path("/proc").iterdir():
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            state = (d / "stat").read_text().split(") ")[-1].split()[0]
+        except (OSError, ValueError):
+            continue
+        if str(out) in cmd and d.name.isdigit() and int(d.name) != os.getpid() and state != "Z":
+            pids.append(int(d.name))
+    return pids
+
+
+def _wait_for(cond, what: str, limit: float = 240.0) -> None:
+    deadline = time.monotonic() + limit
+    while not cond():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.1)
+
+
+@pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs /proc (Linux)")
+def test_a_signalled_sweep_stops_its_runs_and_leaves_no_worker_behind(tmp_path):
+    """SIGTERM to the sweep's process alone: every running run stops with its checkpoint,
+    no queued run starts, the command says so and exits 143, and no worker is left. The
+    same with SIGKILL, which the sweep cannot catch: its workers still stop and exit.
+    (Before, the workers ran on, orphaned, to the end of their runs.)"""
+    import os
+
+    from embodied.lock import busy
+
+    out = tmp_path / "s"
+    cmd = [sys.executable, "-m", "embodied.cli", "sweep", "straight_line", "--seeds", "3"]
+    cmd += ["--steps", "1000000", "--workers", "2", "--out", str(out)]
+    runs = [out / "runs" / f"c000-r{k:03d}" for k in range(3)]
+
+    def started() -> bool:  # both runs hold their folders' locks: inside the runner
+        return all(busy(r) is not None for r in runs[:2])
+
+    def statuses() -> list[str | None]:
+        return [
+            json.loads((r / "summary.json").read_text())["status"]
+            if (r / "summary.json").exists()
+            else None
+            for r in runs
+        ]
+
+    err = tmp_path / "err.txt"
+    with open(err, "w") as f:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=f, start_new_session=True)
+    _wait_for(started, "two runs to start")
+    os.kill(proc.pid, signal.SIGTERM)
+    assert proc.wait(timeout=180) == 143
+    text = err.read_text()
+    assert "sweep stopped by SIGTERM: 0 of 3 runs completed; the same command resumes it" in text
+    assert "failed" not in text.replace("0 failed", "")
+    assert statuses() == ["interrupted", "interrupted", None]
+    assert all((r / "checkpoint.pkl").exists() for r in runs[:2])
+    assert not runs[2].exists()  # queued, never started
+    _wait_for(lambda: not _sweep_processes(out), "the workers to exit", 30)
+
+    for r in runs[:2]:
+        (r / "summary.json").unlink()  # so that the resumed runs can be told apart
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    _wait_for(started, "the resumed runs to start")
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=60)
+    _wait_for(lambda: not _sweep_processes(out), "the orphaned workers to stop", 120)
+    assert statuses()[:2] == ["interrupted", "interrupted"]
+
+
 def _explode(cfg):
     base = get_scenario("phototaxis").reward(cfg)
 
