@@ -17,7 +17,8 @@ as a script. It declares:
   positions, object distances) for the metrics, validation and plots; they never reach
   the robots;
 * ``baseline``: keys that turn the run into the scenario's hand-designed baseline;
-* ``score``: the external measure that validation ranks by, and whether higher is better.
+* ``score``: the external measure that validation ranks by, and whether higher is better
+  (or a function of the configuration giving them, where the measure depends on it).
 """
 
 from __future__ import annotations
@@ -83,7 +84,7 @@ class Scenario:
     processes: Callable[[Config], Sequence[Process]] | None = None
     evaluator: Callable[[Config], Evaluator] | None = None
     baseline: Mapping[str, Any] = field(default_factory=dict)
-    score: tuple[str, bool] = ("internal_performance", True)
+    score: tuple[str, bool] | Callable[[Config], tuple[str, bool]] = ("internal_performance", True)
     doc: str = ""
     # warnings for task keys a user set that this configuration never reads
     ignored: Callable[[Config, Sequence[str]], list[str]] | None = None
@@ -102,6 +103,10 @@ class Scenario:
             extra.update(proc.inputs)  # groups a process provides (foraging's items)
         check_inputs(cfg.controller.inputs, extra)  # as the world would, before any run
         return cfg
+
+    def score_for(self, cfg: Config) -> tuple[str, bool]:
+        """The measure validation ranks ``cfg``'s runs by, and whether higher is better."""
+        return self.score(cfg) if callable(self.score) else self.score
 
     def warnings(self, cfg: Config, keys: Iterable[str]) -> list[str]:
         """One line per key the user set (dotted) that ``cfg`` never reads: the library's

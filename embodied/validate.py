@@ -209,7 +209,7 @@ def validate(
         conds.append(("alone" if n == 1 else f"{n} robots", {"set": {"robots.count": n}}))
     for v in variants:
         conds.append((f"variant {v}", {"set": parse_set([v])}))
-    score, higher = run.scenario.score
+    score, higher = run.scenario.score_for(base)
     rows: list[dict[str, Any]] = []
     sets = [(label, genomes, False)]
     if baseline and run.scenario.baseline:
@@ -398,10 +398,19 @@ def validate_main(argv: Sequence[str]) -> int:
     p.add_argument("--steps", type=int, help="steps per trial (default min(run, 3000))")
     p.add_argument("--seed", type=int, default=1000, help="seed of the first trial")
     p.add_argument("--no-baseline", action="store_true")
-    p.add_argument("--out", type=Path)
+    p.add_argument("--out", type=Path, help="where to write (default RUN/validation)")
+    p.add_argument("--force", action="store_true", help="replace a validation in --out")
     p.add_argument("--quiet", action="store_true")
     a = p.parse_args(list(argv))
     try:
+        dest = a.out or a.folder / "validation"
+        held = [f for f in ("validation.csv", "summary.csv") if (dest / f).exists()]
+        if held and not a.force:
+            raise ConfigError(
+                "--out",
+                str(dest),
+                f"a folder without a validation, or --force to replace it (it holds {held[0]})",
+            )
         if a.trials < 1:
             raise ConfigError("--trials", a.trials, "an integer >= 1")
         noise = _numbers("--noise", a.noise, float, "non-negative scales, e.g. 0,1,2")

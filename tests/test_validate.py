@@ -190,6 +190,38 @@ def test_bad_input_exits_2(tmp_path, capsys):
     assert "incompatible" in capsys.readouterr().err
 
 
+def test_a_second_validation_into_the_same_folder_needs_force(tmp_path, capsys):
+    """Nothing already written is lost: validate refuses a folder that holds a validation
+    in one line naming --out, before any trial, and replaces it with --force."""
+    run = _run(tmp_path)
+    args = [str(run), "--trials", "1", "--steps", "10", "--no-baseline", "--quiet"]
+    assert validate_main(args) == 0
+    first = (run / "validation" / "validation.csv").read_text()
+    assert validate_main([*args, "--seed", "5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"error: --out = '{run / 'validation'}': a folder without a validation, or --force "
+        "to replace it (it holds validation.csv)"
+    ]
+    assert (run / "validation" / "validation.csv").read_text() == first
+    assert validate_main([*args, "--seed", "5", "--force"]) == 0
+    assert (run / "validation" / "validation.csv").read_text() != first
+
+
+def test_box_runs_in_episodes_are_validated_by_their_rate_of_box_travel(tmp_path, capsys):
+    """With two lamps or episodes the box progress sums the travel toward the lit lamp, so
+    its mean over a trial grows with the trial; validation ranks such runs by the travel
+    per robot-minute, and the others by the box progress."""
+    sc = get_scenario("box_pushing")
+    trial = {"task.episode": 6.0}
+    assert sc.score_for(sc.config(trial)) == ("external_pushed_per_robot_min", True)
+    assert sc.score_for(sc.config({})) == ("external_box_progress", True)
+    run = _run(tmp_path, "box_pushing", **{"task.episode": 6.0, "run.steps": 120})
+    assert validate_main([str(run), "--trials", "1", "--steps", "60", "--no-baseline"]) == 0
+    out = capsys.readouterr().out
+    assert "external_pushed_per_robot_min (higher is better)" in out
+
+
 def test_sd_of_equal_trials_is_exactly_zero():
     from embodied.validate import _sd
 
