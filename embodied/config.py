@@ -60,14 +60,16 @@ class ConfigError(ValueError):
     """A configuration value is unknown, of the wrong type or out of range.
 
     The message is one line: ``key = value: what is allowed``. ``key`` is the dotted
-    path (``exchange.range``) so a user can fix it with ``--set``.
+    path (``exchange.range``) so a user can fix it with ``--set``; a boolean value is
+    spelt as ``--set`` takes it (``true``, ``false``).
     """
 
     def __init__(self, key: str, value: Any, allowed: str) -> None:
         self.key = key
         self.value = value
         self.allowed = allowed
-        super().__init__(f"{key} = {value!r}: {allowed}")
+        shown = ("true" if value else "false") if isinstance(value, bool) else repr(value)
+        super().__init__(f"{key} = {shown}: {allowed}")
 
 
 def param(

@@ -229,13 +229,23 @@ INTERNAL += "local_push_ahead"
 
 def _refuse_external(t: Task) -> None:
     """Refuse an external fitness where it cannot be one robot's reward."""
-    if t.fitness.endswith("_external") and (t.lanes < 2 or not _tracked(t)):
+    if not t.fitness.endswith("_external"):
+        return
+    if t.lanes < 2:
         raise ConfigError(
             "task.fitness",
             t.fitness,
-            f"{INTERNAL}; {t.fitness} needs task.lanes >= 2 and task.lamps = alternate "
-            "or task.episode > 0, where each box has one robot to credit (a robot cannot "
-            "sense box positions, and in a shared corridor no box belongs to one robot)",
+            f"{INTERNAL}; {t.fitness} needs task.lanes >= 2, where each box has one robot "
+            "to credit (a robot cannot sense box positions, and in a shared corridor no "
+            "box belongs to one robot)",
+        )
+    if not _tracked(t):
+        raise ConfigError(
+            "task.fitness",
+            t.fitness,
+            f"{INTERNAL}; {t.fitness} in lanes needs two lamps (task.lamps = alternate) or "
+            "episodes (task.episode > 0): with one lamp that never starts over a box is "
+            "pushed once",
         )
 
 
@@ -911,6 +921,15 @@ class BoxMeasures(Evaluator):
         self.last_wrong = int(state.get("wrong", 0))
 
 
+def score(cfg: Config) -> tuple[str, bool]:
+    """What validation ranks by: the box travel toward the lit lamp per robot-minute with
+    two lamps or episodes (their box progress sums that travel, so its mean over a trial
+    grows with the trial's length), the mean box progress toward the light otherwise."""
+    if _tracked(cfg.task):
+        return "external_pushed_per_robot_min", True
+    return "external_box_progress", True
+
+
 def ignored(cfg: Config, keys: list[str]) -> list[str]:
     """A warning when lanes are set but genes cannot cross their walls, or seldom can
     because the exchange range is shorter than one lane pitch."""
@@ -968,7 +987,7 @@ SCENARIO = Scenario(
         "controller.inputs": ["ir", "light"],
         "exchange.protocol": "none",
     },
-    score=("external_box_progress", True),
+    score=score,
     ignored=ignored,
     doc=__doc__ or "",
 )

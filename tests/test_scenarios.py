@@ -91,10 +91,14 @@ def test_arena_scales_with_robot_count(name):
 @pytest.mark.parametrize("fitness", ["local_external", "global_external"])
 def test_box_pushing_refuses_external_fitness_where_no_box_is_one_robots(fitness):
     sc = get_scenario("box_pushing")
-    for over in ({}, {"task.lamps": "alternate"}, {**LANES, "task.lamps": "one"}):
+    for over in ({}, {"task.lamps": "alternate"}):
         cfg = sc.config({**over, "task.fitness": fitness})
-        with pytest.raises(ConfigError, match="no box belongs to one robot"):
+        with pytest.raises(ConfigError, match="needs task.lanes >= 2, where each box"):
             sc.world(cfg)
+    one_lamp = sc.config({**LANES, "task.lamps": "one", "task.fitness": fitness})
+    with pytest.raises(ConfigError, match=r"in lanes needs two lamps .* or episodes"):
+        sc.world(one_lamp)
+    sc.world(sc.config({**ONE_LAMP_TRIALS, "task.fitness": fitness}))  # episodes: accepted
 
 
 def test_cleaning_layouts_differ():
@@ -258,6 +262,7 @@ LANES = {
     "exchange.line_of_sight": False,
     "exchange.range": 2.0,
 }
+ONE_LAMP_TRIALS = {**LANES, "task.lamps": "one", "task.respawn": False, "task.episode": 10.0}
 
 
 def test_box_pushing_lanes_keep_each_robot_alone_with_its_box_and_lamps():
@@ -401,7 +406,7 @@ def test_box_pushing_episodes_refuse_what_they_cannot_restart():
     sc = get_scenario("box_pushing")
     for bad, allowed in (
         ({"task.switch": 30.0, "task.episode": 45.0}, "whole multiple of 2 x task.switch (60 s,"),
-        ({"task.lamps": "one", "task.episode": 60.0}, "task.respawn = True: false with"),
+        ({"task.lamps": "one", "task.episode": 60.0}, "task.respawn = true: false with"),
         ({"task.lamps": "one", "task.respawn": False, "task.episode": 0.04}, "at least run.dt"),
     ):
         with pytest.raises(ConfigError, match=re.escape(allowed)):
@@ -411,9 +416,6 @@ def test_box_pushing_episodes_refuse_what_they_cannot_restart():
 def test_box_pushing_episodes_resume_bit_for_bit(tmp_path):
     episodes = {"task.switch": 5.0, "task.episode": 10.0, "run.steps": 260}
     _box_resumes_bit_for_bit(tmp_path, episodes, 150)  # stopped mid-episode
-
-
-ONE_LAMP_TRIALS = {**LANES, "task.lamps": "one", "task.respawn": False, "task.episode": 10.0}
 
 
 def test_box_pushing_one_lamp_episodes_are_the_papers_trials():
