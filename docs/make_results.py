@@ -385,10 +385,12 @@ times as much as PGTA in the two-lamp episodes of the section above: in the pape
 trial evolution reaches the hand-made phototaxis by the end of the run, and its curves
 are still rising there (figure). On the push-ahead reward, which the robots sense
 themselves, the box travel ends at 0.250 [0.042, 0.458], from 0.021 [0.009, 0.033], and
-the runs split: three end at 0.58 to 0.73, three to four times the vehicle; three at
+the runs split: three end at 0.58 to 0.73, three to four times the light-only vehicle;
+three at
 0.09 to 0.21; four at 0.017 to 0.034, about the no-exchange level (its highest run
 0.023). The Braitenberg vehicle, which reads its IR sensors too and steers around the
-box, pushes 0.005.
+box, pushes 0.005. (Without exchange the two rewards give the same runs: their two
+no-exchange curves lie on each other.)
 
 Frozen in the same episodes (`embodied validate RUN --trials 2 --steps 12000 --seed 777
 --no-baseline`; the no-exchange runs' genomes are the random initial ones), the final
