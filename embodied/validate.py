@@ -300,7 +300,7 @@ def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> 
     except ImportError:
         return False
     conds = list(dict.fromkeys(s["condition"] for s in summary))
-    fig, ax = plt.subplots(figsize=(max(4, 1.2 * len(conds)), 3.5))
+    fig, ax = plt.subplots(figsize=(max(4.5, 1.2 * len(conds)), 3.5))
     for k, (g, marker) in enumerate(((label, "o"), ("baseline", "s"))):
         xs, ys, es = [], [], []
         for i, c in enumerate(conds):
@@ -312,7 +312,9 @@ def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> 
         if xs:
             ax.errorbar(xs, ys, yerr=es, fmt=marker, capsize=3, label=g)
     ax.set_xticks(range(len(conds)), conds, rotation=20, fontsize=8)
-    ax.set_ylabel(score)
+    ax.set_xlim(-0.6, len(conds) - 0.4)  # room around one condition's markers too
+    ax.set_ylabel(score, fontsize=8)
+    ax.set_title("frozen genomes: mean and sd over trials", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
