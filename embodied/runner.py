@@ -127,15 +127,11 @@ class _Stop:
 
 
 @contextlib.contextmanager
-def _signals(stop: _Stop) -> Iterator[None]:
-    """Route SIGINT and SIGTERM to ``stop``; ignore SIGXFSZ, so a file-size limit
-    (``ulimit -f``) fails a write with an error the run reports instead of killing it."""
+def handling(handlers: dict[int, Any]) -> Iterator[None]:
+    """Install signal ``handlers`` for the block and restore the old ones after it (in
+    a thread other than the main one signals stay as they are)."""
     old = {}
-    for sig, handler in (
-        (signal.SIGINT, stop),
-        (signal.SIGTERM, stop),
-        (signal.SIGXFSZ, signal.SIG_IGN),
-    ):
+    for sig, handler in handlers.items():
         with contextlib.suppress(ValueError):  # not the main thread
             old[sig] = signal.signal(sig, handler)
     try:
@@ -143,6 +139,12 @@ def _signals(stop: _Stop) -> Iterator[None]:
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def _signals(stop: _Stop) -> contextlib.AbstractContextManager[None]:
+    """Route SIGINT and SIGTERM to ``stop``; ignore SIGXFSZ, so a file-size limit
+    (``ulimit -f``) fails a write with an error the run reports instead of killing it."""
+    return handling({signal.SIGINT: stop, signal.SIGTERM: stop, signal.SIGXFSZ: signal.SIG_IGN})
 
 
 def _say(opts: RunOptions, msg: str) -> None:

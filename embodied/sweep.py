@@ -254,18 +254,11 @@ class _SweepStop:
                 os.kill(child.pid, signal.SIGTERM)
 
 
-@contextlib.contextmanager
-def _stop_on_signals(stop: _SweepStop):
+def _stop_on_signals(stop: _SweepStop) -> contextlib.AbstractContextManager[None]:
     """Route SIGINT and SIGTERM of the main process to ``stop`` while a sweep runs."""
-    old = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(ValueError):  # not the main thread: signals stay as they are
-            old[sig] = signal.signal(sig, stop)
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+    from embodied.runner import handling
+
+    return handling({signal.SIGINT: stop, signal.SIGTERM: stop})
 
 
 PR_SET_PDEATHSIG = 1  # prctl(2)
