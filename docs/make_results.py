@@ -892,7 +892,13 @@ to zero, they accept everything and send little, so selection is weak. With PGTA
 of 10 populations per condition learn to arrive repeatedly and the rest do not; the mean
 arrival rate ends about twice that without exchange, but the intervals overlap, so
 within 10^5 steps PGTA does not reliably improve on this reward, with or without the
-send floor. Two earlier versions of this reward failed in instructive ways. The first
+send floor. The Braitenberg vehicle (the fourth condition, added on 2026-12-24 when this
+reward became a setting of the phototaxis claim, 3 seeds) arrives at the lamp 2.08
+[1.98, 2.18] times per robot-minute, ten times the evolved populations'
+0.19 to 0.20: on this reward PGTA does not come near the hand-designed controller, and
+the claim's row in the table of settings says "not reproduced". (The PGTA and
+no-exchange numbers are those of the previous regeneration, bit for bit.) Two earlier
+versions of this reward failed in instructive ways. The first
 re-armed whenever both light sensors read low, and robots spinning beside the lamp
 "arrived" on every turn; only the external arrival count exposed it. The second paid
 only on the arrival step, worth 0.005 of virtual energy that decayed in half a second:
