@@ -628,9 +628,8 @@ def _run_sweep_locked(
                 prog.show()
     prog.show(final=True)
     summary = report(out)
-    if stop.signum is not None:
+    if stop.signum is not None:  # the runs the stop interrupted are not failures
         summary["interrupted"] = signal.Signals(stop.signum).name
-    if stop.signum is not None:  # runs the stop interrupted are not failures
         failures = {i: e for i, e in failures.items() if e != "interrupted"}
     if failures and not quiet:
         for idx, err in sorted(failures.items()):
