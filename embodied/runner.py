@@ -206,6 +206,7 @@ def _run_locked(
     notice: CompileNotice,
 ) -> tuple[RunResult, Any]:
     """The run, in a folder this process has locked: (result, rerun logger or None)."""
+    t_setup = time.perf_counter()
     doc = _read_config_doc(folder) if opts.resume else {}
     recorder = Recorder(
         folder,
@@ -308,6 +309,7 @@ def _run_locked(
         "recording": str(logger.path) if logger and logger.path else None,
         "compile_time_s": round(notice.total - compiled0, 3),
         "compile_before_run_s": round(compiled0, 3),
+        "setup_s": round(t0 - t_setup, 3),
     }
     summary = _write_summary(recorder, world, status, wall, error, extra)
     if summary["status"] != status:  # the summary could not be written
@@ -542,19 +544,17 @@ def _report(
     first, last = summary["first_interval"], summary["last_interval"]
     rate = summary["steps_per_second"]
     ran = summary.get("steps_this_session", world.step_index)
-    compiled = summary.get("compile_time_s", 0) >= 0.5
+    compiling = summary.get("compile_time_s", 0) + summary.get("compile_before_run_s", 0)
+    compiled = compiling >= 0.5  # as the compile notice counts: the world's kernels too
+    total = summary["wall_time_s"] + summary.get("setup_s", 0.0)
     lines = [
         f"{scenario.name} {status}: {world.step_index:,} steps"
         + (f" ({ran:,} of them in this session)" if ran != world.step_index else "")
-        + f", {world.n} robots, {summary['wall_time_s']:.1f} s"
+        + f", {world.n} robots, {total:.1f} s in all"
         + (f" ({rate:,.0f} steps/s{' once compiled' if compiled else ''})" if rate else "")
     ]
     if compiled:
-        lines[0] += f", {summary['compile_time_s']:.1f} s of it compiling kernels (once)"
-    if summary.get("compile_before_run_s", 0) >= 0.5:  # the notice counts these too
-        lines[0] += (
-            f"; {summary['compile_before_run_s']:.1f} s more compiling before the first step"
-        )
+        lines[0] += f", {compiling:.1f} s of it compiling kernels (once per machine)"
     if first and last:
         lines.append(
             f"  mean performance: {first['mean_performance']:.3f} in the first "

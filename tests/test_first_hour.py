@@ -455,7 +455,8 @@ def test_compile_notice_keeps_talking_while_one_kernel_compiles():
 
 def test_the_summary_line_counts_the_compiling_before_the_first_step(tmp_path, capsys):
     """The compile notice counts the kernels compiled while the world is built; the
-    summary line says them too (a newcomer read 88 s in the notice, 62 s in the line)."""
+    summary line's time and its compiling count them too (a newcomer read 88 s in the
+    notice, 62 s in the line; another read a run time of 27 s for a 40-s run)."""
     from embodied.record import RunFolder
     from embodied.runner import RunOptions, _report
 
@@ -466,6 +467,7 @@ def test_the_summary_line_counts_the_compiling_before_the_first_step(tmp_path, c
         "steps_per_second": 1590.0,
         "compile_time_s": 62.4,
         "compile_before_run_s": 26.0,
+        "setup_s": 27.5,
         "first_interval": None,
         "last_interval": None,
     }
@@ -477,13 +479,10 @@ def test_the_summary_line_counts_the_compiling_before_the_first_step(tmp_path, c
         return capsys.readouterr().out
 
     line = printed().splitlines()[0]
-    assert (
-        "62.4 s of it compiling kernels (once); 26.0 s more compiling before the first step" in line
-    )
-    assert "(1,590 steps/s once compiled)" in line  # not 30,000 / 81.2 s
-    summary["compile_before_run_s"] = 0.1  # a warm cache: nothing to say
-    assert "before the first step" not in printed()
-    summary["compile_time_s"] = 0.0
+    assert "4 robots, 108.7 s in all (1,590 steps/s once compiled)" in line  # not 30,000 / 81.2
+    assert line.endswith(", 88.4 s of it compiling kernels (once per machine)")
+    summary["compile_time_s"], summary["compile_before_run_s"] = 0.0, 0.1  # a warm cache
+    assert "compiling" not in printed()
     summary["steps_this_session"] = 4  # a resumed run: 10 steps in all, 4 of them now
     line = printed().splitlines()[0]
     assert "10 steps (4 of them in this session)" in line and "(1,590 steps/s)" in line
