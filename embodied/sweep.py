@@ -815,8 +815,9 @@ def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
             "runs": len(mine),
             "completed": sum(r["status"] == "completed" for r in mine),
         }
-        for k in keys:
-            m, lo, hi = mean_ci([r[k] for r in mine if r.get(k) not in (None, "")])
+        done = [r for r in mine if r["status"] == "completed"]  # a partial run's last row
+        for k in keys:  # is from an earlier step than a finished run's: not averaged in
+            m, lo, hi = mean_ci([r[k] for r in done if r.get(k) not in (None, "")])
             srow[k], srow[k + ":ci_low"], srow[k + ":ci_high"] = m, lo, hi
         summary_rows.append(srow)
     write_table(out / "summary.csv", summary_rows)
@@ -1041,6 +1042,9 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
     print(f"{summary['completed']}/{summary['runs']} runs completed, {summary['failed']} failed")
     for s in summary["summary"]:
         params = {k[6:]: v for k, v in s.items() if k.startswith("param:")}
+        if not s["completed"]:
+            print(f"  condition {s['condition']} {_label(params)}: no run completed yet")
+            continue
         m = s.get("final:mean_performance", math.nan)
         lo, hi = (
             s.get("final:mean_performance:ci_low", math.nan),

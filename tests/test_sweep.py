@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -90,6 +91,32 @@ def test_ray_backend_gives_the_same_numbers(tmp_path):
         ray.shutdown()
     assert _numbers(tmp_path / "local") == _numbers(tmp_path / "ray")
     assert (tmp_path / "ray" / "runs" / "c000-r000" / "genomes.npy").exists()
+
+
+def test_summary_averages_only_the_runs_that_completed(tmp_path, capsys):
+    """A run stopped early ends at an earlier step than the finished ones: its last row
+    is in results.csv but not in its condition's mean, and a condition with no run
+    finished says so instead of printing a mean."""
+    plan = make_plan("straight_line", {}, 3, 0, {"run.steps": 60, "robots.count": 4})
+    out = tmp_path / "s"
+    run_sweep(plan, out, workers=1, quiet=True)
+    stopped = out / "runs" / "c000-r002" / "summary.json"
+    doc = json.loads(stopped.read_text())
+    stopped.write_text(json.dumps({**doc, "status": "interrupted"}))
+    key = "final:mean_performance"
+    finals = {int(r["run"]): float(r[key]) for r in _numbers(out)}
+    summary = report(out)
+    (row,) = summary["summary"]
+    assert row["completed"] == 2 and row[key] == pytest.approx((finals[0] + finals[1]) / 2)
+    for f in ("c000-r000", "c000-r001"):
+        done = out / "runs" / f / "summary.json"
+        done.write_text(json.dumps({**json.loads(done.read_text()), "status": "interrupted"}))
+    summary = report(out)
+    assert math.isnan(summary["summary"][0][key])
+    from embodied.sweep import _print_summary
+
+    _print_summary(summary, out)
+    assert "condition 0 all runs: no run completed yet" in capsys.readouterr().out
 
 
 def test_report_from_folders_alone_matches(tmp_path):
