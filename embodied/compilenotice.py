@@ -121,7 +121,8 @@ class CompileNotice(event.Listener):
             self._beat.join()
         if self.count and not self.quiet:
             self._write(
-                f"compiled {self.count} kernels in {self.seconds:.1f} s (cached from now on)"
+                f"compiled {self.count} kernel{'s' if self.count > 1 else ''} in "
+                f"{self.seconds:.1f} s (cached from now on)"
             )
         if self.count:
             self._late = True

@@ -235,15 +235,18 @@ class _SweepStop:
     Before, the main process died of SIGTERM and its workers ran on, orphaned, to the
     end of their runs; the same command now resumes the sweep where it stopped."""
 
-    def __init__(self) -> None:
+    def __init__(self, quiet: bool = True) -> None:
         self.signum: int | None = None
         self.event = multiprocessing.get_context().Event()  # read by the workers
+        self.quiet = quiet
 
     def __call__(self, signum: int, frame: Any = None) -> None:
         if self.signum is None:
             self.signum = signum
             self.event.set()
             self.pass_on()
+            if not self.quiet:  # os.write: safe from a handler, unlike print
+                os.write(2, STOPPING.encode())
 
     def pass_on(self) -> None:
         """SIGTERM to every worker: a running run stops (later signals it ignores), an
@@ -262,6 +265,14 @@ def _stop_on_signals(stop: _SweepStop) -> contextlib.AbstractContextManager[None
 
 
 PR_SET_PDEATHSIG = 1  # prctl(2)
+STOPPING = (
+    "stopping: each running run stops at its next step, with a checkpoint (a run still "
+    "compiling its kernels first finishes that); no further run starts\n"
+)
+COLD = (
+    "the runs compile numba's kernels before their first steps (once per machine, "
+    "cached from then on); a sweep shows no progress until a run ends"
+)
 
 
 _STOPPING: Any = None  # in a pool worker, the sweep's stop event
@@ -550,7 +561,12 @@ def _run_sweep_locked(
     prog.done = len(plan["runs"]) - len(todo)
     failures: dict[int, str] = {}
     attempts: dict[int, int] = {}
-    stop = _SweepStop()
+    stop = _SweepStop(quiet)
+    if backend != "ray" and not quiet and todo:
+        from embodied.warmup import cache_is_cold
+
+        if cache_is_cold():
+            print(COLD, file=sys.stderr, flush=True)
 
     def submit(run: dict[str, Any], st: str) -> Any:
         folder = out / run["folder"]
@@ -803,7 +819,7 @@ def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
                     row[f"mean:{k}"] = float(np.nanmean([r.get(k, math.nan) for r in m]))
             row["steps"] = int(last["step"])
         rows.append(row)
-        series.setdefault(run["condition"], []).append(m)
+        series.setdefault(run["condition"], []).append(m if s.get("status") == "completed" else [])
     cols = write_table(out / "results.csv", rows)
     keys = [k for k in cols if k.startswith(("final:", "mean:"))]
     summary_rows = []

@@ -411,7 +411,8 @@ def validate_main(argv: Sequence[str]) -> int:
             raise ConfigError(
                 "--out",
                 str(dest),
-                f"a folder without a validation, or --force to replace it (it holds {held[0]})",
+                f"another folder, or --force to replace the validation it already holds "
+                f"({held[0]})",
             )
         if a.trials < 1:
             raise ConfigError("--trials", a.trials, "an integer >= 1")

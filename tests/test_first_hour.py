@@ -365,7 +365,7 @@ def test_compile_notice_reports_a_compilation_and_nothing_when_cached():
         fresh(np.ones(4))  # compiled already: silent
     text = stream.getvalue()
     assert text.startswith(HEADER) and "once per machine" in HEADER
-    assert text.count("compiled 1 kernels in") == 1 and text.count(HEADER) == 1, text
+    assert text.count("compiled 1 kernel in") == 1 and text.count(HEADER) == 1, text
     stream = io.StringIO()
     with CompileNotice(stream=stream) as notice:
         fresh(np.ones((2, 2)))  # a new signature: a compilation

@@ -108,15 +108,34 @@ def test_summary_averages_only_the_runs_that_completed(tmp_path, capsys):
     summary = report(out)
     (row,) = summary["summary"]
     assert row["completed"] == 2 and row[key] == pytest.approx((finals[0] + finals[1]) / 2)
+    if summary["plots"]:  # with matplotlib: the curves' n counts the finished runs
+        from embodied.sweep import mean_band, read_metrics
+
+        runs = [read_metrics(out / "runs" / f"c000-r00{k}") for k in (0, 1)]
+        assert mean_band(runs, "mean_performance")[3] == 2
     for f in ("c000-r000", "c000-r001"):
         done = out / "runs" / f / "summary.json"
         done.write_text(json.dumps({**json.loads(done.read_text()), "status": "interrupted"}))
     summary = report(out)
     assert math.isnan(summary["summary"][0][key])
+    assert summary["plots"] == []  # no curve of runs that stopped at different steps
     from embodied.sweep import _print_summary
 
     _print_summary(summary, out)
     assert "condition 0 all runs: no run completed yet" in capsys.readouterr().out
+
+
+def test_a_sweep_on_a_cold_cache_says_its_runs_compile_first(tmp_path, monkeypatch, capsys):
+    """Its runs are quiet: on a machine whose numba cache is empty the sweep says why
+    nothing moves for the first half minute; with the cache filled it says nothing."""
+    import embodied.warmup
+    from embodied.sweep import COLD
+
+    args = ["straight_line", "--seeds", "1", "--steps", "20", "--workers", "1"]
+    for cold, out in ((True, "a"), (False, "b")):
+        monkeypatch.setattr(embodied.warmup, "cache_is_cold", lambda c=cold: c)
+        assert sweep_main([*args, "--out", str(tmp_path / out)]) == 0
+        assert (COLD in capsys.readouterr().err) is cold
 
 
 def test_report_from_folders_alone_matches(tmp_path):
@@ -241,6 +260,7 @@ def test_a_signalled_sweep_stops_its_runs_and_leaves_no_worker_behind(tmp_path):
     assert proc.wait(timeout=180) == 143
     text = err.read_text()
     assert "sweep stopped by SIGTERM: 0 of 3 runs completed; the same command resumes it" in text
+    assert "stopping: each running run stops at its next step, with a checkpoint" in text
     assert "failed" not in text.replace("0 failed", "")
     assert statuses() == ["interrupted", "interrupted", None]
     assert all((r / "checkpoint.pkl").exists() for r in runs[:2])

@@ -200,8 +200,8 @@ def test_a_second_validation_into_the_same_folder_needs_force(tmp_path, capsys):
     assert validate_main([*args, "--seed", "5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [
-        f"error: --out = '{run / 'validation'}': a folder without a validation, or --force "
-        "to replace it (it holds validation.csv)"
+        f"error: --out = '{run / 'validation'}': another folder, or --force to replace the "
+        "validation it already holds (validation.csv)"
     ]
     assert (run / "validation" / "validation.csv").read_text() == first
     assert validate_main([*args, "--seed", "5", "--force"]) == 0
