@@ -17,7 +17,9 @@ process (so peak memory is that count's own):
   and ``floor_ratio`` = full step / pymunk alone, the median of interleaved pairs;
 * ``issue_floor``: the same floor built as issue 6 describes it, with the control bodies
   in the stepped space (up to 1,000 robots), and ``issue_floor_ratio``;
-* ``rss_mb``: peak resident memory; ``rerun_slowdown``: extra time with rerun logging.
+* ``rss_mb``: peak resident memory; ``rerun_slowdown``: the extra time of rerun logging
+  on top of the recorder, and ``recording_slowdown``: of the recorder and rerun
+  together over a step that records nothing (issue 20's recording target).
 
 Usage::
 
@@ -217,22 +219,31 @@ def measure(
         from viz.logger import RerunLogger
 
         logger = RerunLogger(world, path=Path(tmp) / "bench.rrd", every=viz_every)
-        slow = []
+        logger.on_start(world)
+
+        def block() -> float:
+            t = time.perf_counter()
+            for _ in range(steps):
+                world.step()
+            return time.perf_counter() - t
+
+        # blocks in turn: nothing recorded, the run folder's recorder, recorder and rrd
+        bare, recorded, logged = [], [], []
         for _ in range(reps):
-            t = time.perf_counter()
-            for _ in range(steps):
-                world.step()
-            base = time.perf_counter() - t
+            world.detach(rec)
+            bare.append(block())
+            world.attach(rec)
+            recorded.append(block())
             world.attach(logger)
-            if logger.frames == 0:
-                logger.on_start(world)
-            t = time.perf_counter()
-            for _ in range(steps):
-                world.step()
-            slow.append((time.perf_counter() - t) / base - 1.0)
+            logged.append(block())
             world.detach(logger)
         logger.close()
-        out["rerun_slowdown"] = statistics.median(slow)
+        out["rerun_slowdown"] = statistics.median(
+            g / r - 1.0 for g, r in zip(logged, recorded, strict=True)
+        )
+        out["recording_slowdown"] = statistics.median(
+            g / b - 1.0 for g, b in zip(logged, bare, strict=True)
+        )
     return out
 
 
@@ -455,6 +466,8 @@ def _fmt_row(r: dict) -> str:
         )
     if "rerun_slowdown" in r:
         s += f"  rerun +{100 * r['rerun_slowdown']:.0f} %"
+    if "recording_slowdown" in r:
+        s += f"  recording (run folder and rrd) +{100 * r['recording_slowdown']:.0f} %"
     return s
 
 

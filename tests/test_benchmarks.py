@@ -32,7 +32,8 @@ def test_throughput_script_runs_quickly(tmp_path):
         # figures, not bounds: timings are for docs/performance.md, never for a test
         assert row["steps_per_s"] > 0 and row["floor_ratio"] > 0 and row["rss_mb"] > 0
         assert ("rerun_slowdown" in row) == (row["batch"] == 1)
-    assert "10 x 4 robots" in r.stdout
+        assert ("recording_slowdown" in row) == (row["batch"] == 1)
+    assert "10 x 4 robots" in r.stdout and "recording (run folder and rrd) +" in r.stdout
 
 
 @pytest.mark.slow

@@ -18,7 +18,7 @@ from tests.conftest import make_world
 rr = pytest.importorskip("rerun")
 
 from viz.cli import snapshot, view_main  # noqa: E402
-from viz.logger import RerunLogger, colormap, floor_image, lineage_colors, serve_web  # noqa: E402
+from viz.logger import GREY, RerunLogger, colormap, floor_image, lineage_colors, serve_web  # noqa: E402
 from viz.procs import ViewerUnavailable  # noqa: E402
 
 
@@ -95,6 +95,86 @@ def test_recording_holds_the_entities_and_the_world_positions(tmp_path):
     assert w.total_accepted > 0
 
 
+class FrameTap:
+    """What a frame at each logged step should draw: positions, heading arrows, colours
+    and the gene transfers accepted since the previous frame."""
+
+    def __init__(self, every: int, radius: float) -> None:
+        self.every, self.r = every, radius
+        self.frames: dict[int, dict] = {}
+        self._pairs: list = []
+
+    def _keep(self, world):
+        pairs = np.concatenate(self._pairs) if self._pairs else np.zeros((0, 2), int)
+        self._pairs = []
+        colours = colormap(world.performance)
+        colours[~world.alive] = GREY
+        self.frames[world.step_index] = {
+            "pos": world.pos * (1, -1),
+            "heading": world.heading_cs * (self.r, -self.r),
+            "colours": colours,
+            "from": world.pos[pairs[:, 0]] * (1, -1),
+            "to": world.pos[pairs[:, 1]] * (1, -1),
+        }
+
+    def on_start(self, world):
+        self._keep(world)
+
+    def on_step(self, world):
+        ints, _ = world.receptions.rows()
+        self._pairs.append(ints[ints[:, 4] == 1][:, 1:3].copy())
+        if world.step_index % self.every == 0:
+            self._keep(world)
+
+    def on_end(self, world):
+        if world.step_index % self.every:  # the logger's last frame
+            self._keep(world)
+
+
+def test_each_frame_draws_its_own_steps_state_across_sends(tmp_path):
+    """Frames are buffered and turned into rerun's columns a batch at a time; each
+    frame must still show its own step, whichever batch it fell in (a batch of 7 frames
+    and a last, partial one here)."""
+    w = make_world(
+        10, **{"run.seed": 4, "viz.every": 3, "exchange.rate": 0.9, "exchange.range": 0.4}
+    )
+    w.alive[2] = False
+    path = tmp_path / "run.rrd"
+    logger = RerunLogger(w, path=path)
+    logger.batch = 7
+    logger._buffers(w.n)
+    tap = FrameTap(3, w.cfg.robot.radius)
+    w.attach(logger)
+    w.attach(tap)
+    w.run(100)
+    got: dict[str, dict[int, dict]] = {}
+    for ch in _chunks(path):
+        d = ch.to_record_batch().to_pydict()
+        if "step" not in d:
+            continue
+        for i, step in enumerate(d["step"]):
+            row = got.setdefault(str(ch.entity_path), {}).setdefault(step, {})
+            row.update({k: v[i] for k, v in d.items() if v[i] is not None})
+    steps = sorted(tap.frames)
+    assert sorted(got["/arena/robots"]) == steps and len(steps) == 35
+    transfers = 0
+    for step in steps:
+        want, robots = tap.frames[step], got["/arena/robots"][step]
+        np.testing.assert_allclose(robots["Points2D:positions"], want["pos"], atol=1e-6)
+        assert np.array(robots["Points2D:colors"], dtype=np.uint32).tolist() == [
+            int.from_bytes(bytes(c), "big") for c in want["colours"]
+        ]
+        heads = got["/arena/headings"][step]
+        np.testing.assert_allclose(heads["Arrows2D:vectors"], want["heading"], atol=1e-6)
+        arrows = got["/arena/transfers"][step]
+        origins = np.array(arrows.get("Arrows2D:origins", []), dtype=float).reshape(-1, 2)
+        vectors = np.array(arrows.get("Arrows2D:vectors", []), dtype=float).reshape(-1, 2)
+        np.testing.assert_allclose(origins, want["from"], atol=1e-6)
+        np.testing.assert_allclose(origins + vectors, want["to"], atol=1e-6)
+        transfers += len(origins)
+    assert transfers > 10
+
+
 def test_colour_modes():
     c = colormap(np.array([0.0, 0.5, 1.0, np.nan]))
     assert c.shape == (4, 4) and c.dtype == np.uint8 and (c[:, 3] == 255).all()
@@ -103,7 +183,21 @@ def test_colour_modes():
     assert (lc[0] == lc[2]).all() and not (lc[0] == lc[1]).all()
     for mode in ("battery", "lineage", "performance"):
         w = make_world(6, **{"viz.color_by": mode})
-        assert RerunLogger(w, path=Path("/dev/null"))._colors(w).shape == (6, 4)
+        w.battery[:] = np.linspace(0.0, 1.0, 6) * w.cfg.energy.capacity
+        w.performance[:] = np.linspace(0.0, 1.0, 6)[::-1]
+        w.alive[5] = False
+        c = _frame_colours(RerunLogger(w, path=Path("/dev/null")), w)
+        assert c.shape == (6, 4) and (c[5] == GREY).all() and not (c[:5] == GREY).all(axis=1).any()
+        if mode == "battery":
+            np.testing.assert_array_equal(c[:5], colormap(np.linspace(0.0, 1.0, 6)[:5]))
+        elif mode == "performance":
+            np.testing.assert_array_equal(c[:5], colormap(np.linspace(0.0, 1.0, 6)[::-1][:5]))
+
+
+def _frame_colours(logger: RerunLogger, w) -> np.ndarray:
+    """The robots' colours in the frame the logger buffers of ``w`` now."""
+    logger._frame(w)
+    return logger._robot_columns(logger._k)[2][-w.n :]
 
 
 def test_lineage_colours_of_odneat_genomes_follow_their_founder():
@@ -113,7 +207,7 @@ def test_lineage_colours_of_odneat_genomes_follow_their_founder():
     cfg = build_config({**over, "controller.inputs": ["ir"], "viz.color_by": "lineage"})
     w = World(cfg, Arena.rectangle(1.5, 1.5))
     w.gene_founder[1] = 0  # robot 1's genome descends from robot 0's (odNEAT fills the row)
-    c = RerunLogger(w, path=Path("/dev/null"))._colors(w)
+    c = _frame_colours(RerunLogger(w, path=Path("/dev/null")), w)
     assert (c[0] == c[1]).all() and not (c[0] == c[2]).all()
     assert w.genome_kind.lineage(w.gene_founder).shape == (4, 1)
 

@@ -215,6 +215,13 @@ class RerunLogger:
     """
 
     LIVE_FLUSH_S = 15.0
+    #: Frames are sent in batches. A send costs about a millisecond whatever its size
+    #: (rerun builds its chunks in Python), so a recording file gets batches of about
+    #: ``SEND_POINTS`` robot positions (between ``LIVE_BATCH`` and ``MAX_BATCH``
+    #: frames); a live viewer gets ``LIVE_BATCH`` frames at a time, to follow the run.
+    SEND_POINTS = 20_000
+    LIVE_BATCH = 10
+    MAX_BATCH = 1000
 
     def __init__(
         self,
@@ -280,11 +287,22 @@ class RerunLogger:
         self._transfers: list[np.ndarray] = []
         self._station_radius = np.array([z.radius for z in world.floor.stations], dtype=np.float32)
         self._frames: dict[str, list[Any]] = {
-            k: []
-            for k in ("step", "time", "cylinders", "boxes", "transfers", "stations", "station_dark")
+            k: [] for k in ("cylinders", "boxes", "transfers", "stations", "station_dark")
         }
-        self.batch = 10 if self.live is not None else 100
-        self._new_buffers(world.n)
+        if self.live is not None:
+            self.batch = self.LIVE_BATCH
+        else:
+            self.batch = min(self.MAX_BATCH, max(self.LIVE_BATCH, self.SEND_POINTS // world.n))
+        self.series_batch = 20 if self.live is not None else 200
+        viz = world.cfg.viz
+        self._color_by, self._rays, self._draw_transfers = (
+            viz.color_by,
+            bool(viz.rays_of),
+            viz.transfers,
+        )
+        self._objects = len(world.obj_pos) > 0
+        self._drawers = tuple(p.draw for p in world.processes if getattr(p, "draw", None))
+        self._buffers(world.n)
         self._closed = False
         self.frames = 0
         self.step = self._series_from = world.step_index
@@ -300,7 +318,7 @@ class RerunLogger:
     def on_step(self, world: World) -> None:
         self._sent += world.step_sent
         self._accepted += world.step_accepted
-        if self.cfg.viz.transfers and world.receptions.n and world.step_accepted:
+        if self._draw_transfers and world.receptions.n and world.step_accepted:
             ints, _ = world.receptions.rows()
             # every logged row is accepted unless the run records every hearing
             acc = ints if len(ints) == world.step_accepted else ints[ints[:, 4] == 1]
@@ -509,17 +527,6 @@ class RerunLogger:
             for k, (x, y) in enumerate(pts):
                 _label(rec, f"arena/lights/label{k}", x, y, "light", LABEL_COLORS["light"])
 
-    def _colors(self, world: World) -> np.ndarray:
-        mode = self.cfg.viz.color_by
-        if mode == "battery":
-            c = colormap(world.battery / world.cfg.energy.capacity)
-        elif mode == "lineage":
-            c = lineage_colors(world.genome_kind.lineage(world.gene_founder))
-        else:
-            c = colormap(world.performance)
-        c[~world.alive] = GREY
-        return c
-
     def _log_constant_parts(self, world: World) -> None:
         """Components that never change are logged once, statically."""
         rec, r, n = self._out, world.cfg.robot.radius, world.n
@@ -585,28 +592,35 @@ class RerunLogger:
             )
 
     def _frame(self, world: World) -> None:
-        """Buffer one frame; frames are sent in batches by :meth:`_flush_frames`."""
+        """Buffer one frame; frames are sent in batches by :meth:`_flush_frames`, which
+        also turns the buffered state into what rerun draws (flipped positions, heading
+        arrows, colours) for the whole batch at once: per frame, that work was most of
+        the logger's cost at 20 robots (docs/performance.md)."""
         b = self._frames
-        k = len(b["step"])
-        b["step"].append(world.step_index)
-        b["time"].append(world.time)
-        np.multiply(world.pos, FLIP_Y, out=self._pos[k], casting="unsafe")
-        self._color[k] = self._colors(world)
-        r = world.cfg.robot.radius
-        np.multiply(world.heading_cs, (r, -r), out=self._heading[k], casting="unsafe")
-        if len(world.obj_pos):
+        k = self._k
+        self._steps[k] = world.step_index
+        self._times[k] = world.time
+        self._pos[k] = world.pos
+        self._cs[k] = world.heading_cs
+        self._alive[k] = world.alive
+        mode = self._color_by
+        if mode == "lineage":
+            self._lineage[k] = lineage_colors(world.genome_kind.lineage(world.gene_founder))
+        else:
+            self._value[k] = world.battery if mode == "battery" else world.performance
+        self._k = k + 1
+        if self._objects:
             sc = world.scene
             cyl = sc.object_kind == 0
             b["cylinders"].append(_flip(world.obj_pos[cyl]))
             segs = sc.dyn_seg.reshape(-1, 4, 4)
             b["boxes"].append([_flip(np.vstack([sg[:, 0:2], sg[:1, 0:2]])) for sg in segs])
-        if self._transfers:
-            pairs = np.concatenate(self._transfers)
-            self._transfers.clear()
-            origin = _flip(world.pos[pairs[:, 0]])
-            b["transfers"].append((origin, _flip(world.pos[pairs[:, 1]]) - origin))
+        if self._transfers:  # (sender, receiver) rows, drawn at this frame's positions
+            t = self._transfers
+            b["transfers"].append(t[0] if len(t) == 1 else np.concatenate(t))
+            t.clear()
         else:
-            b["transfers"].append((np.zeros((0, 2), np.float32), np.zeros((0, 2), np.float32)))
+            b["transfers"].append(_NO_PAIRS)
         fl = world.floor
         if fl.n_stations:
             load = zip(world.station_load, fl.station_capacity, strict=True)
@@ -622,41 +636,56 @@ class RerunLogger:
                     (_flip(fl.station_center[dark]), self._station_radius[dark])
                 )
             b["stations"].append(labels)
-        if self.cfg.viz.rays_of:
+        if self._rays:
             self._out.set_time("step", sequence=world.step_index)
             self._log_rays(world)
-        self._log_processes(world)
+        if self._drawers:
+            self._log_processes(world)
         self.frames += 1
-        if len(b["step"]) >= self.batch:
+        if self._k >= self.batch:
             self._flush_frames()
+
+    def _robot_columns(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The buffered ``k`` frames as rerun draws them, (k n, ...) each: positions
+        (y flipped), heading arrows and colours (grey for a robot that is not alive)."""
+        n = self._pos.shape[1]
+        pos = (self._pos[:k] * FLIP_Y).astype(np.float32).reshape(k * n, 2)
+        r = self.cfg.robot.radius
+        heading = (self._cs[:k] * (r, -r)).astype(np.float32).reshape(k * n, 2)
+        mode = self._color_by
+        if mode == "lineage":
+            color = self._lineage[:k].reshape(k * n, 4).copy()
+        else:
+            value = self._value[:k].reshape(k * n)
+            color = colormap(value / self.cfg.energy.capacity if mode == "battery" else value)
+        color[~self._alive[:k].reshape(k * n)] = GREY
+        return pos, heading, color
 
     def _flush_frames(self) -> None:
         b = self._frames
-        k = len(b["step"])
+        k = self._k
         if not k:
             return
         if self.live is not None:
             self._check_live()
+        nanos = np.rint(self._times[:k] * 1e9).astype(np.int64)  # rerun's round(1e9 * t)
         idx = [
-            rr.TimeColumn("step", sequence=b["step"]),
-            rr.TimeColumn("sim_time", duration=b["time"]),
+            rr.TimeColumn("step", sequence=self._steps[:k].copy()),
+            rr.TimeColumn("sim_time", duration=nanos.astype("timedelta64[ns]")),
         ]
         send = self._out.send_columns
         n = self._pos.shape[1]
-        pos = self._pos[:k].reshape(k * n, 2)
+        each = np.full(k, n)
+        pos, heading, color = self._robot_columns(k)
         send(
             "arena/robots",
             indexes=idx,
-            columns=rr.Points2D.columns(
-                positions=pos, colors=self._color[:k].reshape(k * n, 4)
-            ).partition([n] * k),
+            columns=rr.Points2D.columns(positions=pos, colors=color).partition(each),
         )
         send(
             "arena/headings",
             indexes=idx,
-            columns=rr.Arrows2D.columns(
-                origins=pos, vectors=self._heading[:k].reshape(k * n, 2)
-            ).partition([n] * k),
+            columns=rr.Arrows2D.columns(origins=pos, vectors=heading).partition(each),
         )
         if b["cylinders"] and len(b["cylinders"][0]):
             m = len(b["cylinders"][0])
@@ -664,7 +693,7 @@ class RerunLogger:
                 "arena/objects/cylinders",
                 indexes=idx,
                 columns=rr.Points2D.columns(positions=np.concatenate(b["cylinders"])).partition(
-                    [m] * k
+                    np.full(k, m)
                 ),
             )
         if b["boxes"] and b["boxes"][0]:
@@ -674,10 +703,16 @@ class RerunLogger:
                 indexes=idx,
                 columns=rr.LineStrips2D.columns(
                     strips=[s for f in b["boxes"] for s in f]
-                ).partition([m] * k),
+                ).partition(np.full(k, m)),
             )
-        if self.cfg.viz.transfers:
-            origins, vectors, counts = _stack_pairs(b["transfers"])
+        if self._draw_transfers:
+            pairs = b["transfers"]
+            counts = np.array([len(q) for q in pairs])
+            at = pos.reshape(k, n, 2)[np.repeat(np.arange(k), counts)]
+            pairs = np.concatenate(pairs)
+            rows = np.arange(len(pairs))
+            origins = at[rows, pairs[:, 0]]
+            vectors = at[rows, pairs[:, 1]] - origins
             send(
                 "arena/transfers",
                 indexes=idx,
@@ -689,7 +724,7 @@ class RerunLogger:
                 "arena/stations",
                 indexes=idx,
                 columns=rr.Points2D.columns(labels=[x for f in b["stations"] for x in f]).partition(
-                    [m] * k
+                    np.full(k, m)
                 ),
             )
         if b["station_dark"]:
@@ -701,24 +736,27 @@ class RerunLogger:
             )
         for v in b.values():
             v.clear()
-        self._new_buffers(n)
+        self._k = 0
 
-    def _new_buffers(self, n: int) -> None:
-        """Room for a batch of frames of the robots' positions, colours and headings,
-        written in place by :meth:`_frame`; fresh after each send (rerun may still read
-        the arrays it was given)."""
-        self._pos = np.empty((self.batch, n, 2), np.float32)
-        self._heading = np.empty((self.batch, n, 2), np.float32)
-        self._color = np.empty((self.batch, n, 4), np.uint8)
+    def _buffers(self, n: int) -> None:
+        """Room for a batch of frames of the robots' state, written in place by
+        :meth:`_frame` (what rerun is given is computed from them at each send, so they
+        are reused)."""
+        m = self.batch
+        self._k = 0
+        self._steps = np.empty(m, np.int64)
+        self._times = np.empty(m)
+        self._pos = np.empty((m, n, 2))
+        self._cs = np.empty((m, n, 2))
+        self._alive = np.empty((m, n), bool)
+        self._value = np.empty((m, n))
+        self._lineage = np.empty((m, n, 4) if self.cfg.viz.color_by == "lineage" else 0, np.uint8)
 
     def _log_processes(self, world: World) -> None:
         """What the scenario's processes draw (items on the floor), on logged frames."""
-        for proc in world.processes:
-            draw = getattr(proc, "draw", None)
-            if draw is None:
-                continue
-            self._out.set_time("step", sequence=world.step_index)
-            self._out.set_time("sim_time", duration=world.time)
+        self._out.set_time("step", sequence=world.step_index)
+        self._out.set_time("sim_time", duration=world.time)
+        for draw in self._drawers:
             for name, (xy, radius, rgb) in draw().items():
                 self._out.log(
                     f"arena/{name}",
@@ -753,7 +791,7 @@ class RerunLogger:
         for path, key in SERIES.items():
             v = float(row[key])
             self._series[path].append(v / span if path.startswith("genes/") else v)
-        if len(self._series_steps) >= 20:
+        if len(self._series_steps) >= self.series_batch:
             self._flush_series()
 
     def _flush_series(self) -> None:
@@ -810,6 +848,9 @@ def _label(rec: Any, path: str, x: float, y: float, text: str, color: tuple[int,
         rr.Points2D([[x, -y]], radii=[0.0], colors=[color], labels=[text], draw_order=20),
         static=True,
     )
+
+
+_NO_PAIRS = np.zeros((0, 2), np.int64)
 
 
 def _stack_pairs(frames: list) -> tuple[np.ndarray, np.ndarray, list[int]]:
