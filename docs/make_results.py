@@ -73,6 +73,19 @@ class Experiment:
     smooth_span: str = "one generation"  # what ``smooth`` rows cover, for the caption
 
 
+def axis_label(metric: str, doc: str) -> str:
+    """A figure's y-axis label: the metric's description in its experiment's table
+    ("external: mean distance to the lamp (m)" -> "mean distance to the lamp (m)";
+    an internal measure says so), wrapped for the axis; the column name without one."""
+    if not doc:
+        return metric
+    kind, _, text = doc.partition(": ")
+    if kind not in ("internal", "external"):
+        kind, text = "", doc
+    text = f"{text} ({kind})" if kind == "internal" else text
+    return "\n".join(textwrap.wrap(text, 40))
+
+
 SURVIVAL_COMMENT = """
 Bredeche & Montanier (2010) show mEDEA populations that, from random genomes, persist and
 evolve behaviours that keep them supplied with energy. The rules here are those of the
@@ -1437,7 +1450,7 @@ def summarise(
             ax.plot(t / 60.0, ci[:, 0], label=f"{label} (n={used})", color=colour)
             ax.fill_between(t / 60.0, ci[:, 1], ci[:, 2], alpha=0.2, color=colour)
         ax.set_xlabel("simulated time (min)")
-        ax.set_ylabel(metric)
+        ax.set_ylabel(axis_label(metric, exp.metrics.get(metric, "")), fontsize=9)
         ax.set_title("\n".join(textwrap.wrap(exp.title, 70 if beside else 90)), fontsize=9)
         ax.grid(alpha=0.3)
         if beside:

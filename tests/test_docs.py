@@ -364,3 +364,17 @@ def test_box_reward_sources_splits_a_box_run_and_refuses_other_folders(tmp_path,
     assert captured.err.strip() == (
         f"error: RUN_DIR = '{runs['phototaxis']}': a box_pushing run (this is phototaxis)"
     )
+
+
+def test_figure_axes_name_the_measure_and_its_unit_not_the_column():
+    mr = _make_results()
+    assert mr.axis_label(
+        "external_mean_lamp_distance", "external: mean distance to the lamp (m)"
+    ) == ("mean distance to the lamp (m)")
+    assert mr.axis_label("mean_performance", "internal: mean virtual energy") == (
+        "mean virtual energy (internal)"
+    )
+    assert mr.axis_label("x", "") == "x"
+    for exp in mr.EXPERIMENTS:  # every plotted measure has a description to label it
+        for metric in exp.plots:
+            assert exp.metrics.get(metric), (exp.name, metric)
