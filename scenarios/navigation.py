@@ -81,17 +81,20 @@ class SpeedNearObstacles(Evaluator):
 
     def step(self, world: World) -> None:
         gap = world.sensors.gap  # true geometry from this step's sensing, not a reading
-        v = (
-            np.einsum(
-                "ij,ij->i",
-                world.vel,
-                np.column_stack([np.cos(world.heading), np.sin(world.heading)]),
-            )
-            / world.cfg.robot.max_speed
-        )
+        h, vel = world.heading, world.vel
+        # the ground speed along the heading: the einsum over (cos, sin) rows this was
+        # computed with gives the same sums, without building the rows
+        v = vel[:, 0] * np.cos(h)
+        v += vel[:, 1] * np.sin(h)
+        v /= world.cfg.robot.max_speed
         near = world.alive & (gap < self.near)
         free = world.alive & (gap > self.free)
-        self.sums += (v[near].sum(), near.sum(), v[free].sum(), free.sum())
+        self.sums += (
+            v[near].sum(),
+            int(np.count_nonzero(near)),
+            v[free].sum(),
+            int(np.count_nonzero(free)),
+        )
 
     def row(self, world: World) -> dict[str, float]:
         sn, cn, sf, cf = self.sums

@@ -117,29 +117,37 @@ class LampMeasures(Evaluator):
         self.armed: np.ndarray | None = None
         self.count = 0
         self.since = 0
+        self._arena: Any = None
 
-    @staticmethod
-    def _distance(world: World) -> np.ndarray:
-        return np.linalg.norm(world.pos - np.array(world.arena.lights[0].position), axis=1)
+    def _distance(self, world: World) -> np.ndarray:
+        """Each robot's distance to the lamp (``np.linalg.norm``'s own formula, without
+        its checks: this runs every step)."""
+        if world.arena is not self._arena:
+            self._arena = world.arena
+            self._lamp = np.array(world.arena.lights[0].position)
+            s = world.arena.meta.get("scale", 1.0)
+            self._near, self._far = self.near * s, self.far * s
+        x = world.pos - self._lamp
+        x *= x
+        return np.sqrt(np.add.reduce(x, axis=1))
 
     def step(self, world: World) -> None:
-        s = world.arena.meta.get("scale", 1.0)
         d = self._distance(world)
         if self.armed is None:
-            self.armed = d > self.far * s
-        hit = self.armed & (d < self.near * s)
-        self.count += int(hit.sum())
-        self.armed = (self.armed & ~hit) | (d > self.far * s)
+            self.armed = d > self._far
+        hit = self.armed & (d < self._near)
+        self.count += int(np.count_nonzero(hit))
+        self.armed ^= hit  # hit robots are armed: this disarms them
+        self.armed |= d > self._far
 
     def row(self, world: World) -> dict[str, float]:
         d = self._distance(world)
-        s = world.arena.meta.get("scale", 1.0)
         minutes = max(world.step_index - self.since, 1) * world.dt / 60.0
         rate = self.count / world.n / minutes
         self.count, self.since = 0, world.step_index
         return {
             "external_mean_lamp_distance": float(d.mean()),
-            "external_near_fraction": float((d < self.near * s).mean()),
+            "external_near_fraction": float((d < self._near).mean()),
             "external_arrivals_per_min": rate,
         }
 

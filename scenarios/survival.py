@@ -260,12 +260,15 @@ class Population(Evaluator):
         self.lit = 0.0  # sum over the interval's steps of the fraction of stations lit
 
     def _now(self, world: World) -> np.ndarray:
-        alive = world.alive
-        since = self.since if self.since is not None else np.zeros(world.n)
+        """This step's four measures (this runs every step: sums and counts over ``n``
+        instead of ``mean()``, which gives the same numbers with more overhead)."""
+        alive, n = world.alive, world.n
+        since = self.since if self.since is not None else np.zeros(n)
         t = np.where(alive, world.time - since, 0.0)
-        life = float(t[alive].mean()) if alive.any() else 0.0
-        on = alive & (world.station >= 0)
-        return np.array([alive.mean(), on.mean(), life, t.mean()])
+        k = int(np.count_nonzero(alive))
+        life = float(np.add.reduce(t[alive]) / k) if k else 0.0
+        on = int(np.count_nonzero(alive & (world.station >= 0)))
+        return np.array([k / n, on / n, life, np.add.reduce(t) / n])
 
     def step(self, world: World) -> None:
         if self.since is None:
@@ -276,10 +279,11 @@ class Population(Evaluator):
         if self.food:
             items = find_items(world)
             self.eaten += int(items.picked.sum())
-            self.alive_steps += int(world.alive.sum())
-            self.present += float(items.present.mean())
+            self.alive_steps += int(np.count_nonzero(world.alive))
+            self.present += int(np.count_nonzero(items.present)) / items.present.size
         if self.limited:
-            self.lit += float((world.station_reserve > 0.0).mean())
+            reserve = world.station_reserve
+            self.lit += int(np.count_nonzero(reserve > 0.0)) / reserve.size
 
     def row(self, world: World) -> dict[str, float]:
         vals = self.sums / self.count if self.count else self._now(world)

@@ -64,21 +64,28 @@ class SquaresVisited(Evaluator):
         self.visited: np.ndarray | None = None
         self.start = 0
         self.last = (float("nan"), float("nan"))
+        self._arena: Any = None
 
-    def _grid(self, world: World) -> tuple[int, int, float]:
+    def _grid(self, world: World) -> None:
+        """The arena's squares (columns, rows, origin) and each robot's row index in
+        :attr:`visited`, worked out once per arena (this runs every step)."""
+        self._arena = world.arena
         x0, y0, x1, y1 = world.arena.bounds
         sq = self.square
-        return int(np.ceil((x1 - x0) / sq)), int(np.ceil((y1 - y0) / sq)), sq
+        self._nx, self._ny = int(np.ceil((x1 - x0) / sq)), int(np.ceil((y1 - y0) / sq))
+        self._origin = np.array([x0, y0])
+        self._top = np.array([self._nx - 1, self._ny - 1])
+        self._robots = np.arange(world.n)
 
     def step(self, world: World) -> None:
-        nx, ny, sq = self._grid(world)
+        if world.arena is not self._arena:
+            self._grid(world)
         if self.visited is None:
-            self.visited = np.zeros((world.n, nx * ny), dtype=bool)
+            self.visited = np.zeros((world.n, self._nx * self._ny), dtype=bool)
             self.start = world.step_index - 1
-        x0, y0, _, _ = world.arena.bounds
-        ix = np.clip(((world.pos[:, 0] - x0) / sq).astype(int), 0, nx - 1)
-        iy = np.clip(((world.pos[:, 1] - y0) / sq).astype(int), 0, ny - 1)
-        self.visited[np.arange(world.n), iy * nx + ix] = True
+        q = ((world.pos - self._origin) / self.square).astype(int)
+        np.minimum(np.maximum(q, 0, out=q), self._top, out=q)
+        self.visited[self._robots, q[:, 1] * self._nx + q[:, 0]] = True
         if world.step_index - self.start >= self.window:
             frac = self.visited.mean(axis=1)
             self.last = (float(frac.mean()), float(frac.max()))
