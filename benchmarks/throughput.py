@@ -227,17 +227,18 @@ def measure(
                 world.step()
             return time.perf_counter() - t
 
-        # blocks in turn: nothing recorded, the run folder's recorder, recorder and rrd
-        bare, recorded, logged = [], [], []
-        for _ in range(reps):
-            world.detach(rec)
-            bare.append(block())
-            world.attach(rec)
-            recorded.append(block())
-            world.attach(logger)
-            logged.append(block())
-            world.detach(logger)
+        # blocks in turn: nothing recorded, the run folder's recorder, recorder and rrd,
+        # in a rotating order (the world's step drifts as its robots evolve)
+        setups = {"bare": [], "recorded": [rec], "logged": [rec, logger]}
+        times: dict[str, list[float]] = {k: [] for k in setups}
+        others = [o for o in world.observers if o is not rec]
+        for r in range(reps):
+            for k in list(setups)[r % 3 :] + list(setups)[: r % 3]:
+                world.observers[:] = [*others, *setups[k]]
+                times[k].append(block())
+        world.observers[:] = [*others, rec]
         logger.close()
+        bare, recorded, logged = times["bare"], times["recorded"], times["logged"]
         out["rerun_slowdown"] = statistics.median(
             g / r - 1.0 for g, r in zip(logged, recorded, strict=True)
         )
