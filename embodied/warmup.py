@@ -6,10 +6,10 @@ version) that is most of the first run's wall time. The exchange kernels (PGTA's
 ``pgta_step`` with the channel it calls, mEDEA's store) are about two fifths of the
 compile work, the world calls them last in a step, and the recorder's CSV formatter is
 compiled later still. So :func:`start` launches a second Python process that builds the
-same world, calls only the protocol's step and formats one row: it compiles those kernels
-into the shared cache while the run compiles the sensing, control and physics kernels,
-and when the run reaches them numba loads them from the cache instead of compiling them
-again.
+same world, runs the small kernels that follow sensing (inputs, controller, drive,
+numerical guard), the protocol's step and formats one row: it compiles those kernels
+into the shared cache while the run compiles the sensing and physics kernels, and when
+the run reaches them numba loads them from the cache instead of compiling them again.
 
 It starts only when it can help: numba's JIT on, at least two CPUs, the cache cold (the
 sensing kernel, which every run calls, is not in it), a scenario from the registry (a
@@ -92,14 +92,21 @@ def start(scenario: Scenario, cfg: Config) -> WarmUp | None:
 
 def _compile_exchange(name: str, doc: dict) -> None:
     """Build the world of scenario ``name`` for the configuration ``doc`` (plain data:
-    a scenario script's task class pickles as ``__main__``'s), step its protocol once and
-    format one CSV row (the recorder's formatter, compiled at the first flush)."""
+    a scenario script's task class pickles as ``__main__``'s), run the phases of a step
+    that follow sensing (inputs, controller, drive, numerical guard: small kernels the run
+    reaches once it has compiled the sensing kernel, which takes longer than all of them
+    here), step its protocol once and format one CSV row (the recorder's formatter,
+    compiled at the first flush)."""
     from embodied.config import build_config
     from embodied.scenario import get_scenario
     from embodied.textrows import FLOAT, INT, format_rows
 
     scenario = get_scenario(name)
     world = scenario.world(build_config(data=doc, task_type=scenario.task))
+    world._inputs()
+    world._decide()
+    world._actuate()
+    world._guard()
     world.protocol.step(world)
     format_rows(
         np.zeros((1, 1), np.int64), np.zeros((1, 1)), np.array([[INT, 0, 0], [FLOAT, 0, 9]])

@@ -528,9 +528,12 @@ class World:
             obs.on_end(self)
 
     def _sense(self) -> None:
-        s = self.sensors
-        s.sense(self.robot_arrays, self.scene, self.streams["sensor_noise"])
-        c = self.cfg
+        self.sensors.sense(self.robot_arrays, self.scene, self.streams["sensor_noise"])
+        self._inputs()
+
+    def _inputs(self) -> None:
+        """The controller inputs from this step's percepts."""
+        s, c = self.sensors, self.cfg
         percepts_to_inputs(
             self.robot_arrays,
             s.ground_noise_row(),

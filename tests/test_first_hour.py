@@ -524,8 +524,9 @@ def test_warm_up_process_never_outlives_its_run():
 
 @pytest.mark.slow
 def test_warm_up_compiles_the_exchange_kernels_into_an_empty_cache(tmp_path):
-    # the real second process, on a cold cache: it must leave pgta_step and the CSV
-    # formatter in the cache, for the run to load instead of compiling them
+    # the real second process, on a cold cache: it must leave pgta_step, the CSV
+    # formatter and the small kernels between sensing and physics in the cache, for the
+    # run to load instead of compiling them, and leave sensing and settling to the run
     doc = get_scenario("phototaxis").config({"robots.count": 4}).to_dict()
     env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     proc = subprocess.run(
@@ -540,8 +541,14 @@ def test_warm_up_compiles_the_exchange_kernels_into_an_empty_cache(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     names = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
-    assert {"pgta.pgta_step", "textrows._format_rows"} <= names, sorted(names)
-    assert "sensors.sense_kernel" not in names  # the run's own part, left to the run
+    after_sensing = {
+        "kernels.percepts_to_inputs",
+        "controllers._perceptron",
+        "kernels.drive",
+        "kernels.first_nonfinite",
+    }
+    assert {"pgta.pgta_step", "textrows._format_rows", *after_sensing} <= names, sorted(names)
+    assert not {"sensors.sense_kernel", "kernels.settle"} & names  # the run's own part
 
 
 def test_viewer_without_a_display_is_refused_before_anything_compiles(tmp_path):
