@@ -82,9 +82,11 @@ class CompileNotice(event.Listener):
             )
         elif now - self._last_line >= EVERY:
             self._last_line = now
+            on_it = f"{spent:.0f} s on it" if spent >= 1.0 else "just started"
             self._write(
-                f"  still compiling {self._name} ({spent:.0f} s on it; "
-                f"{self.count} kernels done before it, in {self.seconds:.0f} s)"
+                f"  still compiling {self._name} ({on_it}; "
+                f"{self.count} kernel{'' if self.count == 1 else 's'} done before it, "
+                f"in {self.seconds:.0f} s)"
             )
 
     def _beating(self) -> None:

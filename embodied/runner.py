@@ -272,7 +272,7 @@ def _run_locked(
         for obs in observers:
             obs.on_start(world)
         if payload is None:  # resumable from the first step on
-            _checkpoint(world, recorder, folder, sync, ident)
+            _checkpoint(world, recorder, folder, sync, ident, logger)
         first = world.step_index + 1
         while world.step_index < steps and stop.signum is None:
             world.step()
@@ -282,7 +282,7 @@ def _run_locked(
             if t % cfg.run.resync_every == 0:
                 sync = _resync(world)
             if every and t % every == 0 and t < steps:
-                _checkpoint(world, recorder, folder, sync, ident)
+                _checkpoint(world, recorder, folder, sync, ident, logger)
     except Exception as exc:  # a crash: keep files readable, record what happened
         status, error, code = "failed", _error_text(exc), 1
     wall = time.perf_counter() - t0
@@ -453,9 +453,16 @@ def _resync(world: World) -> _Sync:
 
 
 def _checkpoint(
-    world: World, recorder: Recorder, folder: RunFolder, sync: _Sync, ident: dict[str, Any]
+    world: World,
+    recorder: Recorder,
+    folder: RunFolder,
+    sync: _Sync,
+    ident: dict[str, Any],
+    logger: Any = None,
 ) -> None:
     recorder.sync()  # the data files reach the disk before the checkpoint that counts them
+    if logger is not None:  # and the recording holds every frame up to it
+        logger.sync()
     payload = {
         "scenario": ident["scenario"],
         "identity": ident,

@@ -506,7 +506,9 @@ def test_a_recording_cut_by_sigkill_is_repaired_on_resume(tmp_path):
 
     out = tmp_path / "run"
     cmd = [*EMBODIED, "run", "phototaxis", "--steps", "100000", "--out", str(out), "--quiet"]
-    proc = subprocess.Popen([*cmd, *_sets({})], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # checkpoints more often than the logger's batches of 1,000 frames (5,000 steps)
+    over = {"record.checkpoint_every": 3000}
+    proc = subprocess.Popen([*cmd, *_sets(over)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 300
     while not (out / "checkpoint.pkl.prev").exists():
         assert time.monotonic() < deadline and proc.poll() is None
@@ -524,6 +526,21 @@ def test_a_recording_cut_by_sigkill_is_repaired_on_resume(tmp_path):
     assert "recording.rrd" in r.stderr and "rewritten" in r.stderr
     assert verify_recording(out / "recording.rrd") is None
     assert verify_recording(out / "recording.part2.rrd") is None
+    # no frame missing between the two parts: the killed run's file holds every frame up
+    # to the checkpoint its resume recorded from (the logger is synced at checkpoints)
+    first, resumed = _frame_steps(out / "recording.rrd"), _frame_steps(out / "recording.part2.rrd")
+    assert min(resumed) == header["step"] and max(first) >= header["step"] - 5
+    assert set(range(0, header["step"] + 101, 5)) <= first | resumed
+
+
+def _frame_steps(path: Path) -> set[int]:
+    import rerun as rr
+
+    steps: set[int] = set()
+    for ch in rr.chunk.RrdReader(str(path)).stream().to_chunks():
+        if str(ch.entity_path) == "/arena/robots":
+            steps |= {s for s in ch.to_record_batch().to_pydict().get("step", []) if s is not None}
+    return steps
 
 
 def test_bad_recording_path_or_shorter_steps_are_refused_before_work(tmp_path):

@@ -440,6 +440,14 @@ def test_compile_notice_keeps_talking_while_one_kernel_compiles():
     notice.on_end(ev)
     notice.tick(t0 + 30.0)  # nothing compiling: nothing to say
     assert stream.getvalue().count("still compiling") == 2
+    notice.on_start(ev)  # a line falls due just as the next kernel starts: no "0 s on it"
+    notice._last_line = notice._t_start - 6.0
+    notice.tick(notice._t_start + 0.2)
+    assert stream.getvalue().splitlines()[-1] == (
+        "  still compiling test_first_hour.kernel (just started; 1 kernel done before it, in "
+        f"{notice.seconds:.0f} s)"
+    )
+    notice.on_end(ev)
     tty = io.StringIO()
     tty.isatty = lambda: True  # type: ignore[method-assign]
     notice = CompileNotice(stream=tty)

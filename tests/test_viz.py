@@ -260,7 +260,7 @@ def test_snapshot_refuses_a_step_outside_the_recording(tmp_path, capsys):
     if code == 2 and "--png:" in err:
         pytest.skip(f"no headless renderer here ({err.strip()})")
     assert code == 2
-    assert "--step = 999999: a logged step, from 0 to 100" in err
+    assert "--step = 999999: a step of the recording, from 0 to 100" in err
     assert not png.exists()
 
 

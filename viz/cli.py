@@ -110,7 +110,7 @@ def snapshot(
         if step is None:
             step = hi
         elif not lo <= step <= hi:
-            raise ConfigError("--step", step, f"a logged step, from {lo} to {hi}")
+            raise ConfigError("--step", step, f"a step of the recording, from {lo} to {hi}")
         client.set_time("step", sequence=int(step), play_state="paused")
         # the top bar holds only menus and badges ("Software rasterizer"): not for a figure
         client.run_command("ui.toggle_top_panel")
@@ -179,7 +179,7 @@ def _view(a: argparse.Namespace) -> int:
                 "--size", a.size, "WxH in pixels, 16 to 8192 each, e.g. 1280x720"
             ) from None
         if a.step is not None and a.step < 0:
-            raise ConfigError("--step", a.step, "a logged step, 0 or more")
+            raise ConfigError("--step", a.step, "a step of the recording, 0 or more")
         if a.png.parent and not a.png.parent.is_dir():
             raise ConfigError("--png", str(a.png), "a file in an existing folder")
         with stop_signals() as stopped:

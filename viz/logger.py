@@ -337,6 +337,18 @@ class RerunLogger:
             self._collect_series(world)
         self.close()
 
+    def sync(self) -> None:
+        """Send every buffered frame and series point and wait until the recording file
+        holds them. The run calls this before each checkpoint: a run killed after it
+        then loses no frame from before the checkpoint, the step its resume records
+        from (frames are buffered up to :attr:`MAX_BATCH` at a time)."""
+        if self._closed:
+            return
+        self._flush_frames()
+        self._flush_series()
+        if self.path is not None:
+            self.rec.flush(timeout_sec=120.0)
+
     def close(self) -> None:
         """Send what is buffered and close the recording. Never raises for a viewer: a
         live sink gets at most ``LIVE_FLUSH_S`` seconds; its processes stay up (see
