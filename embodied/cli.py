@@ -161,6 +161,8 @@ def run_command(scenario, argv: Sequence[str], prog: str) -> int:
             return 0
         if args.rrd is not None and args.rrd.suffix != ".rrd":
             raise ConfigError("--rrd", str(args.rrd), "a file name ending in .rrd")
+        if args.rrd is not None and args.no_rrd:
+            raise ConfigError("--rrd", str(args.rrd), "absent with --no-rrd (one or the other)")
         if args.resume is not None and args.out is not None and args.out != args.resume:
             raise ConfigError("--out", str(args.out), "absent or the --resume folder")
         opts = RunOptions(

@@ -836,6 +836,11 @@ def check(cfg: Config) -> None:
         )
     if cfg.energy.revive_level <= 0.0 and cfg.energy.enabled:
         raise ConfigError("energy.revive_level", cfg.energy.revive_level, "a number in (0, 1]")
+    n = cfg.robots.count
+    if any(i >= n for i in cfg.viz.rays_of):
+        raise ConfigError(
+            "viz.rays_of", list(cfg.viz.rays_of), f"robot ids below {n} (robots.count)"
+        )
     _check_genome_kind(cfg)
 
 

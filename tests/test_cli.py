@@ -193,6 +193,14 @@ def test_list_config_and_help():
     assert r.returncode == 0 and "--viewer" in r.stdout and "--set" in r.stdout
 
 
+def test_rrd_and_no_rrd_together_are_refused_before_work(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["run", "phototaxis", "--steps", "5", "--out", str(out)]
+    assert main([*args, "--rrd", str(tmp_path / "x.rrd"), "--no-rrd"]) == 2
+    assert capsys.readouterr().err.strip().endswith("absent with --no-rrd (one or the other)")
+    assert not out.exists()
+
+
 def test_run_without_scenario_name_fails_cleanly(capsys):
     assert main(["run"]) == 2
     assert "needs a scenario name" in capsys.readouterr().err

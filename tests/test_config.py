@@ -49,6 +49,7 @@ def test_defaults_are_valid_and_frozen():
         ("robot.wheel_base", 0.5, "body diameter"),
         ("exchange.medea.sigma_min", 0.9, "sigma_max"),
         ("exchange.odneat.energy_initial", 500.0, "<= exchange.odneat.energy_max (100"),
+        ("viz.rays_of", [3, 20], "viz.rays_of = [3, 20]: robot ids below 20 (robots.count)"),
     ],
 )
 def test_bad_values_name_the_key(key, value, fragment):
