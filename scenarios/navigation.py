@@ -17,10 +17,12 @@ the corridor.
 
 Floreano & Mondada observed that good evolved robots slow to about three quarters of full
 speed near obstacles. The external measures test that here with the true geometry:
-``external_speed_near`` is the mean ground speed (fraction of top speed) of robots whose
+``external_speed_near`` is the mean ground speed along the heading (fraction of top
+speed, negative while robots back away, as early controllers often do) of robots whose
 body is within 2 cm of a wall, obstacle or robot, ``external_speed_free`` of robots more
-than 6 cm from anything, and ``external_speed_ratio`` their ratio (docs/results.md says
-what we find).
+than 6 cm from anything, and ``external_speed_ratio`` their ratio, NaN for an interval in
+which no robot was near or none was free, or the free speed was not positive
+(docs/results.md says what we find).
 
 How this differs from the original: one real Khepera evolved with a generational GA over
 about 60 hours; here 10 robots share the loop (``--robots`` widens and lengthens it to keep
