@@ -610,7 +610,10 @@ def _coerce(key: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
         if not isinstance(value, list | tuple):
             raise ConfigError(key, value, allowed)
         elem = typing.get_args(tp)[0]
-        return tuple(_coerce_scalar(key, v, elem, meta, allowed) for v in value)
+        try:
+            return tuple(_coerce_scalar(key, v, elem, meta, allowed) for v in value)
+        except ConfigError as exc:  # the list as typed, and which element is wrong
+            raise ConfigError(key, list(value), f"{exc.allowed} ({exc.value!r} is not)") from None
     return _coerce_scalar(key, value, tp, meta, allowed)
 
 

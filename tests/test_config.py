@@ -50,6 +50,7 @@ def test_defaults_are_valid_and_frozen():
         ("exchange.medea.sigma_min", 0.9, "sigma_max"),
         ("exchange.odneat.energy_initial", 500.0, "<= exchange.odneat.energy_max (100"),
         ("viz.rays_of", [3, 20], "viz.rays_of = [3, 20]: robot ids below 20 (robots.count)"),
+        ("viz.rays_of", [0, -1], "viz.rays_of = [0, -1]: a list of integers >= 0 (-1 is not)"),
     ],
 )
 def test_bad_values_name_the_key(key, value, fragment):
