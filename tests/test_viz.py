@@ -261,7 +261,13 @@ def test_snapshot_refuses_a_step_outside_the_recording(tmp_path, capsys):
         pytest.skip(f"no headless renderer here ({err.strip()})")
     assert code == 2
     assert "--step = 999999: a step of the recording, from 0 to 100" in err
+    assert view_main([str(tmp_path / "run"), "--png", str(png), "--view", "nonsense"]) == 2
+    err = capsys.readouterr().err  # the views by their titles, quoted
+    assert "--view = 'nonsense': all or one of 'active', 'arena', 'battery', " in err
+    assert "'genes per step', 'performance'" in err
     assert not png.exists()
+    assert view_main([str(tmp_path / "run"), "--png", str(png), "--view", "performance"]) == 0
+    assert png.stat().st_size > 1000  # the README's example: a view by its title
 
 
 def _listening(port: int) -> set[str]:

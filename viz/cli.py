@@ -117,9 +117,13 @@ def snapshot(
         view_id = None
         if view != "all":
             names = {v.name: v.view_id for v in client.get_state().views}
-            if view not in names:
-                raise ConfigError("--view", view, "all or one of " + ", ".join(sorted(names)))
-            view_id = names[view]
+            # a view by its whole name or by its title before the colour key
+            # ("performance" for "performance: max green, mean blue, min red")
+            short = {n.split(":")[0]: i for n, i in names.items()}
+            if view not in names and view not in short:
+                quoted = ", ".join(repr(n) for n in sorted(short))
+                raise ConfigError("--view", view, "all or one of " + quoted)
+            view_id = names.get(view, short.get(view))
         time.sleep(1.0)  # let the viewer fetch the chunks around the cursor
         out.write_bytes(client.take_screenshot(view_id))
         return out
