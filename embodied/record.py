@@ -6,7 +6,7 @@ probe file. The :class:`Recorder` is an observer that streams what the world doe
 
 ``config.json``    every resolved parameter, seed, package and library versions, git commit
 ``metrics.csv``    one row per recording interval (``record.every`` steps)
-``receptions.csv`` every reception (``record.receptions``), flushed once per interval
+``receptions.csv`` every reception (``record.receptions``), written every few intervals
 ``genomes.npy``    one record per genome snapshot: ``steps``, ``genomes`` (N, G) and the
                    lineage of every locus, each (N, G): ``founders`` (the founding robot
                    its value descends from), ``sources`` (the robot it last came from,
@@ -14,8 +14,11 @@ probe file. The :class:`Recorder` is an observer that streams what the world doe
                    never); appended, never rewritten (:mod:`embodied.snapshots`)
 ``summary.json``   final figures, status, wall time
 
-Rows reach the files at the end of each recording interval and are flushed, so a crash
-leaves every file readable up to its last complete row. :meth:`Recorder.offsets` and
+A metrics row reaches its file at the end of each recording interval and is flushed;
+receptions are written in blocks, every ten intervals or once 4,096 rows wait, whichever
+comes first (each write costs more than the rows it formats, and a small run makes only
+a few rows an interval). A crash leaves every file readable up to its last complete row,
+and a checkpoint writes everything first. :meth:`Recorder.offsets` and
 :meth:`Recorder.restore` support checkpoints: :meth:`Recorder.sync` fsyncs every file
 before the checkpoint that records its size is written, and a resumed run first checks
 (:meth:`Recorder.verify`) that every file still holds at least those bytes, then cuts
@@ -63,6 +66,7 @@ _RECEPTION_LAYOUT = np.array(
 )
 _RECEPTION_ROW = row_template(_RECEPTION_LAYOUT)
 _ROWS_PER_WRITE = 4096
+_INTERVALS_PER_WRITE = 10
 
 RUN_FILES = (
     "config.json",
@@ -312,6 +316,8 @@ class Recorder:
         self._sent = self._heard = self._accepted = 0
         self._rec_ints: list[np.ndarray] = []
         self._rec_floats: list[np.ndarray] = []
+        self._rec_rows = 0
+        self._rows_unwritten = 0
         self._snap_count = 0
         self._snap_last: int | None = None
         self._snaps: SnapshotFile | None = None
@@ -320,7 +326,7 @@ class Recorder:
         self.run_id = uuid.uuid4().hex
         self._metrics: io.TextIOWrapper | None = None
         self._receptions: io.TextIOWrapper | None = None
-        self._writer: csv.DictWriter | None = None
+        self._writer: Any = None  # a csv.writer
         self.columns: list[str] = []
         self.t_start = time.perf_counter()
         self._start_step = 0
@@ -337,8 +343,8 @@ class Recorder:
         extra = list(self.evaluator.row(world)) if self.evaluator is not None else []
         self.columns = [*COLUMNS, *world.protocol.metrics(world), *extra]
         self._metrics = open(self.folder / "metrics.csv", "w", newline="", encoding="utf-8")
-        self._writer = csv.DictWriter(self._metrics, fieldnames=self.columns)
-        self._writer.writeheader()
+        self._writer = csv.writer(self._metrics)
+        self._writer.writerow(self.columns)
         self._metrics.flush()
         if self.mode != "off":
             self._receptions = open(self.folder / "receptions.csv", "w", encoding="utf-8")
@@ -374,6 +380,7 @@ class Recorder:
             if len(ints):
                 self._rec_ints.append(ints.copy())
                 self._rec_floats.append(floats.copy())
+                self._rec_rows += len(ints)
 
     def due(self, step: int) -> bool:
         """Whether :meth:`on_step` at ``step`` does more than add message counts and
@@ -439,8 +446,12 @@ class Recorder:
             self.first_row = row
         self.last_row = row
         if self._writer is not None:
-            self._writer.writerow({k: _fmt(row.get(k, "")) for k in self.columns})
-        self.flush()
+            self._writer.writerow([_fmt(row.get(k, "")) for k in self.columns])
+        self._rows_unwritten += 1
+        if self._rows_unwritten >= _INTERVALS_PER_WRITE or self._rec_rows >= _ROWS_PER_WRITE:
+            self.flush()
+        elif self._metrics is not None:
+            self._metrics.flush()
 
     def flush(self) -> None:
         """Write buffered receptions and flush every open file."""
@@ -463,6 +474,7 @@ class Recorder:
                 )
             self._rec_ints.clear()
             self._rec_floats.clear()
+        self._rec_rows = self._rows_unwritten = 0
         for f in (self._metrics, self._receptions):
             if f is not None:
                 f.flush()
@@ -623,7 +635,7 @@ class Recorder:
         with open(mpath, "r+b") as f:
             f.truncate(offsets["metrics_bytes"])
         self._metrics = open(mpath, "a", newline="", encoding="utf-8")
-        self._writer = csv.DictWriter(self._metrics, fieldnames=self.columns)
+        self._writer = csv.writer(self._metrics)
         if self.mode != "off":
             rpath = self.folder / "receptions.csv"
             with open(rpath, "r+b") as f:

@@ -226,6 +226,37 @@ def test_receptions_rows_match_the_log_across_chunks_and_skip_the_collector(tmp_
     assert lines[1:] == expected
 
 
+def test_receptions_reach_the_file_every_ten_rows_or_once_enough_wait(tmp_path, monkeypatch):
+    cfg = _world(20, 400).cfg.replace(**{"record.every": 5})
+    world = World(cfg, Arena.rectangle(1.5, 1.5))
+    rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
+    path = tmp_path / "run" / "receptions.csv"
+    world.attach(rec)
+    rec.on_start(world)
+
+    def rows_on_disk() -> int:
+        return len(path.read_text().splitlines()) - 1
+
+    for _ in range(45):  # nine metrics rows: every reception still waits
+        world.step()
+    assert rec._rec_rows > 0 and rows_on_disk() == 0
+    assert len((tmp_path / "run" / "metrics.csv").read_text().splitlines()) == 10  # flushed
+    for _ in range(5):  # the tenth row writes them all
+        world.step()
+    assert rec._rec_rows == 0 and rows_on_disk() > 0
+    monkeypatch.setattr(record, "_ROWS_PER_WRITE", 3)
+    before = rows_on_disk()
+    for _ in range(5):  # one row, more than three receptions waiting: written now
+        world.step()
+    assert rec._rec_rows == 0 and rows_on_disk() > before + 3
+    monkeypatch.setattr(record, "_ROWS_PER_WRITE", 4096)
+    world.step()
+    waiting = rec._rec_rows
+    rec.sync()  # a checkpoint writes everything first
+    assert waiting > 0 and rec._rec_rows == 0 and rows_on_disk() > before + 3 + waiting - 1
+    rec.close()
+
+
 def test_accepted_mode_drops_hearings_a_protocol_logged_as_rejected(tmp_path):
     world = _world(40, 30)
     rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
