@@ -10,6 +10,8 @@ O(N G) instead of O(N^2 G).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from embodied.world import World
@@ -33,27 +35,44 @@ COLUMNS = (
 
 
 def diversity(genome: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[float, float]:
-    """(mean per-locus sd, RMS pairwise distance), both in units of the gene half-range."""
-    if genome.shape[1] == 0 or genome.shape[0] < 2:
+    """(mean per-locus sd, RMS pairwise distance), both in units of the gene half-range.
+
+    The variance is ``genome.var(axis=0)`` spelt out in the ufuncs numpy's own ``var``
+    calls, in its order (so the same numbers, bit for bit), without the checks around
+    them: a row is written after every interval, at a moment when each numpy call
+    costs several times what it does in a loop of its own (docs/performance.md).
+    """
+    m, g = genome.shape
+    if g == 0 or m < 2:
         return 0.0, 0.0
     half = np.where(upper > lower, 0.5 * (upper - lower), 1.0)
     z = genome / half
-    var = z.var(axis=0)
-    return float(np.sqrt(var).mean()), float(np.sqrt(2.0 * var.sum() * len(z) / (len(z) - 1)))
+    mean = np.add.reduce(z, axis=0, keepdims=True)
+    mean /= m
+    z -= mean
+    np.multiply(z, z, out=z)
+    var = np.add.reduce(z, axis=0)
+    var /= m
+    sd = float(np.add.reduce(np.sqrt(var))) / g
+    return sd, math.sqrt(2.0 * float(np.add.reduce(var)) * m / (m - 1))
 
 
 def population_metrics(world: World, sent: int, heard: int, accepted: int) -> dict[str, float]:
-    """One ``metrics.csv`` row; ``sent``/``heard``/``accepted`` are the interval's counts."""
+    """One ``metrics.csv`` row; ``sent``/``heard``/``accepted`` are the interval's counts.
+
+    Means are numpy's (a sum, then a division by the count), written out as such.
+    """
     perf = world.performance
+    n = perf.shape[0]
     div, dist = diversity(world.genome, world.lower, world.upper)
     return {
         "step": world.step_index,
         "time_s": round(world.time, 10),
-        "mean_performance": float(perf.mean()),
-        "min_performance": float(perf.min()),
-        "max_performance": float(perf.max()),
-        "mean_battery": float(world.battery.mean() / world.cfg.energy.capacity),
-        "active_robots": int(world.alive.sum()),
+        "mean_performance": float(np.add.reduce(perf)) / n,
+        "min_performance": float(np.minimum.reduce(perf)),
+        "max_performance": float(np.maximum.reduce(perf)),
+        "mean_battery": float(np.add.reduce(world.battery)) / n / world.cfg.energy.capacity,
+        "active_robots": int(np.count_nonzero(world.alive)),
         "genes_sent": sent,
         "genes_heard": heard,
         "genes_accepted": accepted,
