@@ -14,11 +14,14 @@ probe file. The :class:`Recorder` is an observer that streams what the world doe
                    never); appended, never rewritten (:mod:`embodied.snapshots`)
 ``summary.json``   final figures, status, wall time
 
-A metrics row reaches its file at the end of each recording interval and is flushed;
-receptions are written in blocks, every ten intervals or once 4,096 rows wait, whichever
-comes first (each write costs more than the rows it formats, and a small run makes only
-a few rows an interval). A crash leaves every file readable up to its last complete row,
-and a checkpoint writes everything first. :meth:`Recorder.offsets` and
+A metrics row reaches its file at the end of each recording interval; receptions wait
+and are written in blocks, at every tenth metrics row or at the first row after 4,096
+have gathered (each write costs more than the rows it formats, and a small run makes
+only a few rows an interval), and at every checkpoint, at the end and after a failure.
+The CSV files are written a whole block of rows at a time (:class:`RowFile`): a write
+that the disk or a size limit stops part way is cut back, so each file ends with a
+complete row whatever happens; a SIGKILL can leave receptions.csv some intervals behind
+metrics.csv, which a resume makes good from its checkpoint. :meth:`Recorder.offsets` and
 :meth:`Recorder.restore` support checkpoints: :meth:`Recorder.sync` fsyncs every file
 before the checkpoint that records its size is written, and a resumed run first checks
 (:meth:`Recorder.verify`) that every file still holds at least those bytes, then cuts
@@ -33,7 +36,6 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import io
 import json
 import os
 import platform
@@ -288,6 +290,54 @@ class RunFolder:
         return self.path / name
 
 
+class RowFile:
+    """An append-only text file of rows, each :meth:`write` a whole block of rows.
+
+    Nothing is buffered: a block goes to the file at once. If the disk or a size limit
+    stops it part way, the file is cut back to where the block began and the error is
+    raised, so the file always ends with a complete row: a CSV reader of a failed run's
+    file would otherwise read a torn last row as a row with a wrong last value, and say
+    nothing. ``size`` is the file's length in bytes, what a checkpoint records.
+
+    Args:
+        path: the file.
+        keep: None to create (or empty) the file; a byte count to continue an existing
+            file cut back to that length (a resume).
+    """
+
+    def __init__(self, path: Path, keep: int | None = None) -> None:
+        flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if keep is None else 0)
+        self._fd = os.open(path, flags, 0o666)
+        if keep is not None:
+            os.ftruncate(self._fd, keep)
+        self.size = keep or 0
+
+    def write(self, text: str) -> None:
+        data = memoryview(text.encode("utf-8"))
+        done = 0
+        try:
+            while done < len(data):
+                done += os.pwrite(self._fd, data[done:], self.size + done)
+        except OSError:
+            self.cut(self.size)
+            raise
+        self.size += len(data)
+
+    def cut(self, size: int) -> None:
+        """Cut the file back to ``size`` bytes (as far as the file system lets it)."""
+        with contextlib.suppress(OSError):
+            os.ftruncate(self._fd, size)
+            self.size = size
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            fd, self._fd = self._fd, -1
+            os.close(fd)
+
+
 class Recorder:
     """Observer that writes the run folder's files (see the module docstring).
 
@@ -324,8 +374,8 @@ class Recorder:
         self.first_row: dict[str, float] = {}
         self.last_row: dict[str, float] = {}
         self.run_id = uuid.uuid4().hex
-        self._metrics: io.TextIOWrapper | None = None
-        self._receptions: io.TextIOWrapper | None = None
+        self._metrics: RowFile | None = None
+        self._receptions: RowFile | None = None
         self._writer: Any = None  # a csv.writer
         self.columns: list[str] = []
         self.t_start = time.perf_counter()
@@ -342,14 +392,12 @@ class Recorder:
         write_json_atomic(self.folder / "config.json", self._config_doc(world))
         extra = list(self.evaluator.row(world)) if self.evaluator is not None else []
         self.columns = [*COLUMNS, *world.protocol.metrics(world), *extra]
-        self._metrics = open(self.folder / "metrics.csv", "w", newline="", encoding="utf-8")
+        self._metrics = RowFile(self.folder / "metrics.csv")
         self._writer = csv.writer(self._metrics)
         self._writer.writerow(self.columns)
-        self._metrics.flush()
         if self.mode != "off":
-            self._receptions = open(self.folder / "receptions.csv", "w", encoding="utf-8")
+            self._receptions = RowFile(self.folder / "receptions.csv")
             self._receptions.write(",".join(ReceptionLog.COLUMNS) + "\n")
-            self._receptions.flush()
         self._snaps = SnapshotFile(
             self.folder / "genomes.npy", snapshot_dtype(world.n, world.genome.shape[1])
         )
@@ -450,37 +498,39 @@ class Recorder:
         self._rows_unwritten += 1
         if self._rows_unwritten >= _INTERVALS_PER_WRITE or self._rec_rows >= _ROWS_PER_WRITE:
             self.flush()
-        elif self._metrics is not None:
-            self._metrics.flush()
 
     def flush(self) -> None:
-        """Write buffered receptions and flush every open file."""
-        if self._receptions is not None and self._rec_ints:
+        """Write the receptions that wait. All of them or none: a write that fails cuts
+        the file back to where this one began, and they wait for the next try."""
+        f = self._receptions
+        if f is not None and self._rec_ints:
             ints = np.concatenate(self._rec_ints)
             floats = np.concatenate(self._rec_floats)
+            start = f.size
             # in chunks of rows: one big string per flush fragments the heap and resident
             # memory creeps up over long runs (measured). The compiled formatter writes
             # what "%" would (about 3x faster) and makes no Python object per row: the
             # earlier per-row lists set off the cyclic garbage collector and got promoted
             # into full collections of every object in the process (1,000 robots: about
             # 40 us a step, measured)
-            for k in range(0, len(ints), _ROWS_PER_WRITE):
-                self._receptions.write(
-                    format_rows(
-                        ints[k : k + _ROWS_PER_WRITE],
-                        floats[k : k + _ROWS_PER_WRITE],
-                        _RECEPTION_LAYOUT,
+            try:
+                for k in range(0, len(ints), _ROWS_PER_WRITE):
+                    f.write(
+                        format_rows(
+                            ints[k : k + _ROWS_PER_WRITE],
+                            floats[k : k + _ROWS_PER_WRITE],
+                            _RECEPTION_LAYOUT,
+                        )
                     )
-                )
+            except OSError:
+                f.cut(start)
+                raise
             self._rec_ints.clear()
             self._rec_floats.clear()
         self._rec_rows = self._rows_unwritten = 0
-        for f in (self._metrics, self._receptions):
-            if f is not None:
-                f.flush()
 
     def sync(self) -> None:
-        """Flush and fsync every data file: a checkpoint that records their sizes is
+        """Write what waits and fsync every data file: a checkpoint that records their sizes is
         written only after this, so after a power loss the files hold at least what
         the checkpoint says."""
         self.flush()
@@ -500,7 +550,8 @@ class Recorder:
 
     def close(self) -> None:
         """Close every file. Never raises: after a failed write (disk full) closing
-        retries the flush and fails again, which must not hide the first error."""
+        genomes.npy retries its flush and fails again, which must not hide the first
+        error (the CSV files buffer nothing)."""
         for f in (self._metrics, self._receptions, self._snaps):
             if f is not None:
                 try:
@@ -558,8 +609,8 @@ class Recorder:
     def offsets(self) -> dict[str, Any]:
         """Where every file stands (call right after :meth:`flush`)."""
         return {
-            "metrics_bytes": self._metrics.tell() if self._metrics is not None else 0,
-            "receptions_bytes": self._receptions.tell() if self._receptions is not None else 0,
+            "metrics_bytes": self._metrics.size if self._metrics is not None else 0,
+            "receptions_bytes": self._receptions.size if self._receptions is not None else 0,
             "first_row": dict(self.first_row),
             "last_row": dict(self.last_row),
             "columns": list(self.columns),
@@ -631,16 +682,12 @@ class Recorder:
         self._snaps = _reopen_snapshots(
             self.folder, self._snap_count, self._snap_last, self.cfg.robots.count
         )
-        mpath = self.folder / "metrics.csv"
-        with open(mpath, "r+b") as f:
-            f.truncate(offsets["metrics_bytes"])
-        self._metrics = open(mpath, "a", newline="", encoding="utf-8")
+        self._metrics = RowFile(self.folder / "metrics.csv", keep=offsets["metrics_bytes"])
         self._writer = csv.writer(self._metrics)
         if self.mode != "off":
-            rpath = self.folder / "receptions.csv"
-            with open(rpath, "r+b") as f:
-                f.truncate(offsets["receptions_bytes"])
-            self._receptions = open(rpath, "a", encoding="utf-8")
+            self._receptions = RowFile(
+                self.folder / "receptions.csv", keep=offsets["receptions_bytes"]
+            )
 
 
 def _snapshot_mark(offsets: dict[str, Any]) -> tuple[int, int | None]:

@@ -268,11 +268,12 @@ def _run_locked(
     status, error, code = "completed", None, 0
     t0, compiled0 = time.perf_counter(), notice.total
     every = cfg.record.checkpoint_every
+    saved = header["step"] if payload is not None else None  # the newest checkpoint's step
     try:
         for obs in observers:
             obs.on_start(world)
         if payload is None:  # resumable from the first step on
-            _checkpoint(world, recorder, folder, sync, ident, logger)
+            saved = _checkpoint(world, recorder, folder, sync, ident, logger)
         first = world.step_index + 1
         while world.step_index < steps and stop.signum is None:
             world.step()
@@ -282,7 +283,7 @@ def _run_locked(
             if t % cfg.run.resync_every == 0:
                 sync = _resync(world)
             if every and t % every == 0 and t < steps:
-                _checkpoint(world, recorder, folder, sync, ident, logger)
+                saved = _checkpoint(world, recorder, folder, sync, ident, logger)
     except Exception as exc:  # a crash: keep files readable, record what happened
         status, error, code = "failed", _error_text(exc), 1
     wall = time.perf_counter() - t0
@@ -322,7 +323,7 @@ def _run_locked(
     for obs in observers:
         world.detach(obs)
     with contextlib.suppress(OSError):  # a closed stdout must not turn into a traceback
-        _report(opts, scenario, world, folder, summary, logger, status)
+        _report(opts, scenario, world, folder, summary, logger, status, saved)
     return RunResult(code, folder.path, summary), logger
 
 
@@ -459,7 +460,8 @@ def _checkpoint(
     sync: _Sync,
     ident: dict[str, Any],
     logger: Any = None,
-) -> None:
+) -> int:
+    """Write a checkpoint of this step (the data files and the recording first); its step."""
     recorder.sync()  # the data files reach the disk before the checkpoint that counts them
     if logger is not None:  # and the recording holds every frame up to it
         logger.sync()
@@ -474,6 +476,7 @@ def _checkpoint(
         "recorder": recorder.offsets(),
     }
     save_checkpoint(folder.path, payload, world.step_index)
+    return world.step_index
 
 
 def _resume_world(
@@ -539,6 +542,7 @@ def _report(
     summary: dict[str, Any],
     logger: Any,
     status: str,
+    saved: int | None = None,
 ) -> None:
     if opts.quiet:
         if status == "failed":
@@ -590,7 +594,11 @@ def _report(
     if status == "failed":
         print(
             f"error: run failed at step {world.step_index}: {summary['error']} "
-            f"(its last checkpoint is from before; --resume {folder.path} continues from it)",
+            + (
+                f"(--resume {folder.path} continues from its last checkpoint, step {saved:,})"
+                if saved is not None
+                else "(it has no checkpoint to resume from)"
+            ),
             file=sys.stderr,
             flush=True,
         )

@@ -349,13 +349,36 @@ def test_a_full_disk_mid_run_fails_in_one_line_and_keeps_the_last_checkpoint(tmp
     s = _summary(out)
     assert s["status"] == "failed" and "File too large" in s["error"]
     assert 0 < s["steps"] < 800 and f"step {s['steps']}" in err
-    assert not list(out.glob("*.tmp"))
+    _intact(out)  # the write that did not fit was cut back: no torn last row
+    for name in ("metrics.csv", "receptions.csv"):
+        lines = (out / name).read_text().splitlines()
+        assert {len(line.split(",")) for line in lines} == {len(lines[0].split(","))}, name
+    assert (out / "receptions.csv").stat().st_size > 0
     header, _ = load_checkpoint(out)
     assert 0 <= header["step"] <= s["steps"]
     r = _resume(out, 800)  # room again: resume from the last good checkpoint
     assert r.returncode == 0, r.stderr
     _intact(out)
     assert _files(out) == _files(reference[800])
+
+
+def test_a_write_that_does_not_fit_is_cut_back_to_the_last_whole_row(tmp_path):
+    out = tmp_path / "run"
+    # receptions.csv (every hearing logged) is the file that reaches the 200 kB limit
+    over = {"record.receptions": "all", "record.genomes_every": 100_000}
+    cmd = [c for c in _cli(out, 3000, "--no-rrd", **over) if c != "--quiet"]
+    r = _run(cmd, preexec_fn=_limited(200_000))
+    assert r.returncode == 1 and "File too large" in r.stderr, r.stderr
+    header, _ = load_checkpoint(out)  # the error names the step a resume continues from
+    assert r.stderr.strip().endswith(
+        f"continues from its last checkpoint, step {header['step']:,})"
+    )
+    raw = (out / "receptions.csv").read_bytes()
+    assert 190_000 < len(raw) <= 200_000, len(raw)
+    lines = raw.decode().splitlines()
+    assert raw.endswith(b"\n") and {len(x.split(",")) for x in lines} == {11}
+    assert all(x.split(",")[-1] for x in lines)  # no row cut inside its last value
+    _intact(out)
 
 
 def test_a_checkpoint_that_does_not_fit_leaves_the_previous_one_whole(tmp_path, reference):

@@ -5,7 +5,9 @@ for the garbage collector."""
 from __future__ import annotations
 
 import csv
+import errno
 import gc
+import os
 import tracemalloc
 
 import numpy as np
@@ -197,18 +199,34 @@ class _Logged:
         pass
 
 
-def test_receptions_rows_match_the_log_across_chunks_and_skip_the_collector(tmp_path, monkeypatch):
-    monkeypatch.setattr(record, "_ROWS_PER_WRITE", 7)
-    world = _world(60, 40)
+def _logged_run(tmp_path, n: int, steps: int) -> tuple[Recorder, _Logged]:
+    """A recorder and a copy of every reception row, after ``steps`` steps of ``n`` robots
+    (no metrics row yet: every reception still waits to be written)."""
+    world = _world(n, steps)
     rec = Recorder(RunFolder(tmp_path / "run"), world.cfg)
     logged = _Logged()
     world.attach(rec)
     world.attach(logged)
     rec.on_start(world)
-    for _ in range(40):
+    for _ in range(steps):
         world.step()
+    return rec, logged
+
+
+def _expected_lines(logged: _Logged) -> list[str]:
+    """receptions.csv's data lines for the rows ``logged`` copied."""
     ints, floats = np.concatenate(logged.ints), np.concatenate(logged.floats)
-    assert len(ints) > 3 * 7, "too few receptions to cross chunk boundaries"
+    return [
+        record._RECEPTION_ROW.rstrip("\n") % (*i[:4], *f[:3], i[4], *f[3:])
+        for i, f in zip(ints.tolist(), floats.tolist(), strict=True)
+    ]
+
+
+def test_receptions_rows_match_the_log_across_chunks_and_skip_the_collector(tmp_path, monkeypatch):
+    monkeypatch.setattr(record, "_ROWS_PER_WRITE", 7)
+    rec, logged = _logged_run(tmp_path, 60, 40)
+    expected = _expected_lines(logged)
+    assert len(expected) > 3 * 7, "too few receptions to cross chunk boundaries"
     collections = []
     gc.collect()
     gc.callbacks.append(lambda phase, info: collections.append(phase))
@@ -219,10 +237,6 @@ def test_receptions_rows_match_the_log_across_chunks_and_skip_the_collector(tmp_
     assert collections == [], "formatting the rows set off the garbage collector"
     rec.close()
     lines = (tmp_path / "run" / "receptions.csv").read_text().splitlines()
-    expected = [
-        record._RECEPTION_ROW.rstrip("\n") % (*i[:4], *f[:3], i[4], *f[3:])
-        for i, f in zip(ints.tolist(), floats.tolist(), strict=True)
-    ]
     assert lines[1:] == expected
 
 
@@ -255,6 +269,58 @@ def test_receptions_reach_the_file_every_ten_rows_or_once_enough_wait(tmp_path, 
     rec.sync()  # a checkpoint writes everything first
     assert waiting > 0 and rec._rec_rows == 0 and rows_on_disk() > before + 3 + waiting - 1
     rec.close()
+
+
+def test_a_row_file_cuts_a_write_the_disk_stopped_back_to_where_it_began(tmp_path, monkeypatch):
+    path = tmp_path / "rows.csv"
+    f = record.RowFile(path)
+    f.write("a,b\n1,2\n")
+    real = os.pwrite
+
+    def short(fd, data, offset):  # a part of the block lands, then the limit
+        if len(data) > 4:
+            return real(fd, bytes(data[:4]), offset)
+        raise OSError(errno.EFBIG, "File too large")
+
+    monkeypatch.setattr(os, "pwrite", short)
+    with pytest.raises(OSError):
+        f.write("3,4\n5,6\n")
+    monkeypatch.setattr(os, "pwrite", real)
+    assert path.read_bytes() == b"a,b\n1,2\n" and f.size == 8
+    f.write("7,8\n")
+    f.close()
+    assert path.read_bytes() == b"a,b\n1,2\n7,8\n"
+    g = record.RowFile(path, keep=8)  # a resume: cut back to a checkpoint's size
+    g.write("9,9\n")
+    g.close()
+    assert path.read_bytes() == b"a,b\n1,2\n9,9\n"
+
+
+def test_a_failed_write_leaves_whole_rows_and_a_retry_writes_each_row_once(tmp_path, monkeypatch):
+    monkeypatch.setattr(record, "_ROWS_PER_WRITE", 7)  # several chunks per write
+    rec, logged = _logged_run(tmp_path, 40, 60)
+    path = tmp_path / "run" / "receptions.csv"
+    before = path.read_bytes()
+    real, calls = os.pwrite, []
+
+    def full_disk(fd, data, offset):  # the third chunk gets half way, then the disk is full
+        calls.append(len(data))
+        if len(calls) == 3:
+            real(fd, bytes(data[: len(data) // 2]), offset)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd, data, offset)
+
+    monkeypatch.setattr(os, "pwrite", full_disk)
+    with pytest.raises(OSError):
+        rec.flush()
+    assert path.read_bytes() == before  # all of this write's rows or none
+    assert rec._receptions.size == len(before)
+    monkeypatch.setattr(os, "pwrite", real)
+    rec.flush()  # room again: the rows that waited, each once
+    rec.close()
+    expected = _expected_lines(logged)
+    lines = path.read_text().splitlines()
+    assert len(expected) > 3 * 7 and lines[1:] == expected
 
 
 def test_accepted_mode_drops_hearings_a_protocol_logged_as_rejected(tmp_path):
