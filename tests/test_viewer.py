@@ -181,6 +181,8 @@ def test_a_live_run_streams_robots_and_series_into_the_viewer(tmp_path, monkeypa
     spawn = viz.logger.spawn_viewer
     monkeypatch.setattr(viz.logger, "spawn_viewer", headless_viewer)
     monkeypatch.setattr(viz.procs, "require_display", lambda *a, **k: None)  # headless: none
+    # every frame live: which frames the wall clock picks is test_viz's concern
+    monkeypatch.setattr(viz.logger.RerunLogger, "LIVE_FPS", 1e9)
 
     def close_window_after_run():  # the user closes the window once the run has ended
         while not (tmp_path / "run" / "summary.json").exists():

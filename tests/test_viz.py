@@ -110,6 +110,7 @@ class FrameTap:
         colours = colormap(world.performance)
         colours[~world.alive] = GREY
         self.frames[world.step_index] = {
+            "pairs": pairs,
             "pos": world.pos * (1, -1),
             "heading": world.heading_cs * (self.r, -self.r),
             "colours": colours,
@@ -131,6 +132,73 @@ class FrameTap:
             self._keep(world)
 
 
+def _by_step(path: Path) -> dict[str, dict[int, dict]]:
+    """A recording's cells: entity -> step -> component -> value (rerun's row ids left out)."""
+    got: dict[str, dict[int, dict]] = {}
+    for ch in _chunks(path):
+        d = ch.to_record_batch().to_pydict()
+        if "step" not in d:
+            continue
+        for i, step in enumerate(d["step"]):
+            row = got.setdefault(str(ch.entity_path), {}).setdefault(step, {})
+            row.update(
+                {k: v[i] for k, v in d.items() if v[i] is not None and not k.startswith("rerun.")}
+            )
+    return got
+
+
+def _arrows(cell: dict) -> tuple[np.ndarray, np.ndarray]:
+    origins = np.array(cell.get("Arrows2D:origins", []), dtype=float).reshape(-1, 2)
+    vectors = np.array(cell.get("Arrows2D:vectors", []), dtype=float).reshape(-1, 2)
+    return origins, origins + vectors
+
+
+def test_a_live_viewer_gets_a_few_frames_a_second_and_every_transfer(tmp_path, monkeypatch):
+    """The live stream is thinned by the wall clock (``LIVE_FPS``), the file keeps every
+    frame. A second file stands in for the viewer, and a clock that moves 10 ms a frame
+    for the wall: at 30 frames a second every fourth frame goes live, and the last."""
+    monkeypatch.setattr(RerunLogger, "LIVE_FPS", 30.0)
+    w = make_world(
+        10, **{"run.seed": 4, "viz.every": 3, "exchange.rate": 0.9, "exchange.range": 0.4}
+    )
+    path, live_path = tmp_path / "run.rrd", tmp_path / "live.rrd"
+    logger = RerunLogger(w, path=path)
+    logger.live = live = rr.RecordingStream("embodied-test", recording_id="live")
+    live.set_sinks(rr.FileSink(str(live_path)))
+    logger._streams.append(live)
+    logger.batch = 7  # kept frames fall at different places in each batch
+    logger._buffers(w.n)
+    ticks = iter(range(10_000))
+    logger._clock = lambda: 0.01 * next(ticks)
+    tap = FrameTap(3, w.cfg.robot.radius)
+    w.attach(logger)
+    w.attach(tap)
+    w.run(100)
+    live.disconnect()
+    steps = sorted(tap.frames)
+    kept = [steps[i] for i in range(0, len(steps), 4)] + [steps[-1]]
+    assert len(steps) == 35 and kept[-2:] == [96, 100]
+    file, live = _by_step(path), _by_step(live_path)
+    assert sorted(file["/arena/robots"]) == steps
+    assert sorted(live["/arena/robots"]) == kept == sorted(live["/arena/headings"])
+    for name in ("/metrics/performance/mean", "/metrics/diversity"):
+        assert live[name] == file[name]  # every series point
+    since, total = [], 0
+    for step in steps:
+        since.append(tap.frames[step]["pairs"])
+        if step not in kept:
+            continue
+        want = tap.frames[step]
+        assert live["/arena/robots"][step] == file["/arena/robots"][step]
+        pairs = np.concatenate(since)
+        since = []
+        origins, ends = _arrows(live["/arena/transfers"][step])
+        np.testing.assert_allclose(origins, want["pos"][pairs[:, 0]], atol=1e-6)
+        np.testing.assert_allclose(ends, want["pos"][pairs[:, 1]], atol=1e-6)
+        total += len(origins)
+    assert total == sum(len(_arrows(c)[0]) for c in file["/arena/transfers"].values()) > 10
+
+
 def test_each_frame_draws_its_own_steps_state_across_sends(tmp_path):
     """Frames are buffered and turned into rerun's columns a batch at a time; each
     frame must still show its own step, whichever batch it fell in (a batch of 7 frames
@@ -147,14 +215,7 @@ def test_each_frame_draws_its_own_steps_state_across_sends(tmp_path):
     w.attach(logger)
     w.attach(tap)
     w.run(100)
-    got: dict[str, dict[int, dict]] = {}
-    for ch in _chunks(path):
-        d = ch.to_record_batch().to_pydict()
-        if "step" not in d:
-            continue
-        for i, step in enumerate(d["step"]):
-            row = got.setdefault(str(ch.entity_path), {}).setdefault(step, {})
-            row.update({k: v[i] for k, v in d.items() if v[i] is not None})
+    got = _by_step(path)
     steps = sorted(tap.frames)
     assert sorted(got["/arena/robots"]) == steps and len(steps) == 35
     transfers = 0
@@ -166,11 +227,9 @@ def test_each_frame_draws_its_own_steps_state_across_sends(tmp_path):
         ]
         heads = got["/arena/headings"][step]
         np.testing.assert_allclose(heads["Arrows2D:vectors"], want["heading"], atol=1e-6)
-        arrows = got["/arena/transfers"][step]
-        origins = np.array(arrows.get("Arrows2D:origins", []), dtype=float).reshape(-1, 2)
-        vectors = np.array(arrows.get("Arrows2D:vectors", []), dtype=float).reshape(-1, 2)
+        origins, ends = _arrows(got["/arena/transfers"][step])
         np.testing.assert_allclose(origins, want["from"], atol=1e-6)
-        np.testing.assert_allclose(origins + vectors, want["to"], atol=1e-6)
+        np.testing.assert_allclose(ends, want["to"], atol=1e-6)
         transfers += len(origins)
     assert transfers > 10
 
@@ -197,7 +256,7 @@ def test_colour_modes():
 def _frame_colours(logger: RerunLogger, w) -> np.ndarray:
     """The robots' colours in the frame the logger buffers of ``w`` now."""
     logger._frame(w)
-    return logger._robot_columns(logger._k)[2][-w.n :]
+    return logger._robot_columns(slice(0, logger._k))[2][-w.n :]
 
 
 def test_lineage_colours_of_odneat_genomes_follow_their_founder():

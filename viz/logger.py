@@ -27,6 +27,7 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -193,8 +194,10 @@ class RerunLogger:
     The recording file gets everything; a live sink (the native viewer with ``spawn``,
     the web viewer's server with ``serve``) gets the same data on a second stream, so
     that losing the viewer (its window closed, the process gone) only drops that stream:
-    a warning, and the run and its file carry on. Flushes to a live sink are bounded
-    (``LIVE_FLUSH_S``), so a run never blocks on a viewer.
+    a warning, and the run and its file carry on. The live stream is thinned to at most
+    :attr:`LIVE_FPS` frames a second of wall time (each with the transfer arrows of the
+    frames left out before it, and always the last frame). Flushes to a live sink are
+    bounded (``LIVE_FLUSH_S``), so a run never blocks on a viewer.
 
     Args:
         world: the world to watch.
@@ -222,6 +225,12 @@ class RerunLogger:
     SEND_POINTS = 20_000
     LIVE_BATCH = 10
     MAX_BATCH = 1000
+    #: A live viewer gets at most this many frames a second of wall time (the file gets
+    #: every frame): a fast run makes hundreds of frames a second, more than the web
+    #: viewer in a browser without a GPU takes in, which then fell further and further
+    #: behind the run; at 30 it still fell behind, at 10 it keeps up (docs/performance.md,
+    #: "A live view that keeps up").
+    LIVE_FPS = 10.0
 
     def __init__(
         self,
@@ -277,7 +286,13 @@ class RerunLogger:
         self._streams = [self.rec]
         if self.live is not None and self.live is not self.rec:
             self._streams.append(self.live)
-        self._out = _Tee(self)
+        self._out = _Tee(lambda: self._streams)
+        self._to_file = _Tee(lambda: [self.rec] if self.path is not None else [])
+        self._to_live = _Tee(lambda: [self.live] if self.live is not None else [])
+        self._clock = time.monotonic  # the wall clock the live stream is thinned by
+        self._live_next = 0.0
+        self._final = False
+        self._live_carry: list[np.ndarray] = []
         bp = blueprint(world.arena.bounds, world.n)
         for r in self._streams:
             r.send_blueprint(bp)
@@ -331,6 +346,7 @@ class RerunLogger:
             self._frame(world)
 
     def on_end(self, world: World) -> None:
+        self._final = True
         if world.step_index % self.every:
             self._frame(world)
         if world.step_index % self.record_every:
@@ -610,6 +626,12 @@ class RerunLogger:
         the logger's cost at 20 robots (docs/performance.md)."""
         b = self._frames
         k = self._k
+        live = False
+        if self.live is not None:
+            now = self._clock()
+            if now >= self._live_next or self._final or world.step_index >= self.cfg.run.steps:
+                live, self._live_next = True, now + 1.0 / self.LIVE_FPS  # and the last
+        self._live_keep[k] = live
         self._steps[k] = world.step_index
         self._times[k] = world.time
         self._pos[k] = world.pos
@@ -648,107 +670,121 @@ class RerunLogger:
                     (_flip(fl.station_center[dark]), self._station_radius[dark])
                 )
             b["stations"].append(labels)
+        out = self._out if live or self.live is None else self._to_file
         if self._rays:
-            self._out.set_time("step", sequence=world.step_index)
-            self._log_rays(world)
+            out.set_time("step", sequence=world.step_index)
+            self._log_rays(world, out)
         if self._drawers:
-            self._log_processes(world)
+            self._log_processes(world, out)
         self.frames += 1
         if self._k >= self.batch:
             self._flush_frames()
 
-    def _robot_columns(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The buffered ``k`` frames as rerun draws them, (k n, ...) each: positions
-        (y flipped), heading arrows and colours (grey for a robot that is not alive)."""
-        n = self._pos.shape[1]
-        pos = (self._pos[:k] * FLIP_Y).astype(np.float32).reshape(k * n, 2)
+    def _robot_columns(self, sel: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The buffered frames ``sel`` (a slice or indices) as rerun draws them, (k n, ...)
+        each: positions (y flipped), heading arrows and colours (grey for a robot that is
+        not alive)."""
+        pos = (self._pos[sel] * FLIP_Y).astype(np.float32).reshape(-1, 2)
         r = self.cfg.robot.radius
-        heading = (self._cs[:k] * (r, -r)).astype(np.float32).reshape(k * n, 2)
+        heading = (self._cs[sel] * (r, -r)).astype(np.float32).reshape(-1, 2)
         mode = self._color_by
         if mode == "lineage":
-            color = self._lineage[:k].reshape(k * n, 4).copy()
+            color = self._lineage[sel].reshape(-1, 4).copy()
         else:
-            value = self._value[:k].reshape(k * n)
+            value = self._value[sel].reshape(-1)
             color = colormap(value / self.cfg.energy.capacity if mode == "battery" else value)
-        color[~self._alive[:k].reshape(k * n)] = GREY
+        color[~self._alive[sel].reshape(-1)] = GREY
         return pos, heading, color
 
     def _flush_frames(self) -> None:
+        """Send the buffered frames: all of them to the file, the ones chosen for a live
+        viewer (:attr:`LIVE_FPS`) to it."""
         b = self._frames
         k = self._k
         if not k:
             return
         if self.live is not None:
             self._check_live()
-        nanos = np.rint(self._times[:k] * 1e9).astype(np.int64)  # rerun's round(1e9 * t)
+        if self.path is not None:
+            self._send_frames(self._to_file, slice(0, k), b["transfers"])
+        if self.live is not None:
+            keep = np.flatnonzero(self._live_keep[:k])
+            pending, merged = self._live_carry, []
+            done = 0
+            for j in keep.tolist():  # a kept frame draws the transfers of those left out
+                pending.extend(b["transfers"][done : j + 1])
+                merged.append(np.concatenate(pending) if len(pending) > 1 else pending[0])
+                pending, done = [], j + 1
+            pending.extend(b["transfers"][done:k])
+            self._live_carry = pending
+            if len(keep):
+                self._send_frames(self._to_live, keep, merged)
+        for v in b.values():
+            v.clear()
+        self._k = 0
+
+    def _send_frames(self, out: _Tee, sel: Any, transfers: list[np.ndarray]) -> None:
+        """The buffered frames ``sel`` (a slice or indices), each with its ``transfers``
+        ((sender, receiver) pairs), as columns to the streams of ``out``."""
+        b = self._frames
+        steps, times = self._steps[sel], self._times[sel]
+        k = len(steps)
+        nanos = np.rint(times * 1e9).astype(np.int64)  # rerun's round(1e9 * t)
         idx = [
-            rr.TimeColumn("step", sequence=self._steps[:k].copy()),
+            rr.TimeColumn("step", sequence=steps.copy()),
             rr.TimeColumn("sim_time", duration=nanos.astype("timedelta64[ns]")),
         ]
-        send = self._out.send_columns
+        frames = range(len(b["transfers"]))[sel] if isinstance(sel, slice) else sel.tolist()
+
+        def send(path: str, columns: Any) -> None:
+            out.send_columns(path, indexes=idx, columns=columns)
+
         n = self._pos.shape[1]
         each = np.full(k, n)
-        pos, heading, color = self._robot_columns(k)
-        send(
-            "arena/robots",
-            indexes=idx,
-            columns=rr.Points2D.columns(positions=pos, colors=color).partition(each),
-        )
-        send(
-            "arena/headings",
-            indexes=idx,
-            columns=rr.Arrows2D.columns(origins=pos, vectors=heading).partition(each),
-        )
+        pos, heading, color = self._robot_columns(sel)
+        send("arena/robots", rr.Points2D.columns(positions=pos, colors=color).partition(each))
+        send("arena/headings", rr.Arrows2D.columns(origins=pos, vectors=heading).partition(each))
         if b["cylinders"] and len(b["cylinders"][0]):
             m = len(b["cylinders"][0])
             send(
                 "arena/objects/cylinders",
-                indexes=idx,
-                columns=rr.Points2D.columns(positions=np.concatenate(b["cylinders"])).partition(
-                    np.full(k, m)
-                ),
+                rr.Points2D.columns(
+                    positions=np.concatenate([b["cylinders"][j] for j in frames])
+                ).partition(np.full(k, m)),
             )
         if b["boxes"] and b["boxes"][0]:
             m = len(b["boxes"][0])
             send(
                 "arena/objects/boxes",
-                indexes=idx,
-                columns=rr.LineStrips2D.columns(
-                    strips=[s for f in b["boxes"] for s in f]
+                rr.LineStrips2D.columns(
+                    strips=[s for j in frames for s in b["boxes"][j]]
                 ).partition(np.full(k, m)),
             )
         if self._draw_transfers:
-            pairs = b["transfers"]
-            counts = np.array([len(q) for q in pairs])
+            counts = np.array([len(q) for q in transfers])
             at = pos.reshape(k, n, 2)[np.repeat(np.arange(k), counts)]
-            pairs = np.concatenate(pairs)
+            pairs = np.concatenate(transfers)
             rows = np.arange(len(pairs))
             origins = at[rows, pairs[:, 0]]
             vectors = at[rows, pairs[:, 1]] - origins
             send(
                 "arena/transfers",
-                indexes=idx,
-                columns=rr.Arrows2D.columns(origins=origins, vectors=vectors).partition(counts),
+                rr.Arrows2D.columns(origins=origins, vectors=vectors).partition(counts),
             )
         if b["stations"]:
             m = len(b["stations"][0])
             send(
                 "arena/stations",
-                indexes=idx,
-                columns=rr.Points2D.columns(labels=[x for f in b["stations"] for x in f]).partition(
+                rr.Points2D.columns(labels=[x for j in frames for x in b["stations"][j]]).partition(
                     np.full(k, m)
                 ),
             )
         if b["station_dark"]:
-            centres, radii, counts = _stack_pairs(b["station_dark"])
+            centres, radii, counts = _stack_pairs([b["station_dark"][j] for j in frames])
             send(
                 "arena/stations_dark",
-                indexes=idx,
-                columns=rr.Points2D.columns(positions=centres, radii=radii).partition(counts),
+                rr.Points2D.columns(positions=centres, radii=radii).partition(counts),
             )
-        for v in b.values():
-            v.clear()
-        self._k = 0
 
     def _buffers(self, n: int) -> None:
         """Room for a batch of frames of the robots' state, written in place by
@@ -763,19 +799,20 @@ class RerunLogger:
         self._alive = np.empty((m, n), bool)
         self._value = np.empty((m, n))
         self._lineage = np.empty((m, n, 4) if self.cfg.viz.color_by == "lineage" else 0, np.uint8)
+        self._live_keep = np.zeros(m, bool)
 
-    def _log_processes(self, world: World) -> None:
+    def _log_processes(self, world: World, out: _Tee) -> None:
         """What the scenario's processes draw (items on the floor), on logged frames."""
-        self._out.set_time("step", sequence=world.step_index)
-        self._out.set_time("sim_time", duration=world.time)
+        out.set_time("step", sequence=world.step_index)
+        out.set_time("sim_time", duration=world.time)
         for draw in self._drawers:
             for name, (xy, radius, rgb) in draw().items():
-                self._out.log(
+                out.log(
                     f"arena/{name}",
                     rr.Points2D(_flip(xy), radii=[radius], colors=rgb, draw_order=8),
                 )
 
-    def _log_rays(self, world: World) -> None:
+    def _log_rays(self, world: World, out: _Tee) -> None:
         s = world.sensors
         ids = [i for i in self.cfg.viz.rays_of if i < world.n]
         if not ids or s.n_ir == 0:
@@ -791,7 +828,7 @@ class RerunLogger:
                     d = s.ir_dist[i, k, j] if s.ir_dist.shape[2] > j else s.ir_range
                     e = o + d * np.array([math.cos(m + rel), math.sin(m + rel)])
                     strips.append(_flip(np.vstack([o, e])))
-        self._out.log("arena/rays", rr.LineStrips2D(strips, colors=[[255, 120, 0]], radii=[0.0005]))
+        out.log("arena/rays", rr.LineStrips2D(strips, colors=[[255, 120, 0]], radii=[0.0005]))
 
     def _collect_series(self, world: World) -> None:
         row = population_metrics(world, self._sent, 0, self._accepted)
@@ -886,22 +923,23 @@ def _zone_label_at(shape: Any) -> tuple[float, float]:
 
 
 class _Tee:
-    """``log``/``send_columns``/``set_time`` on every stream of a logger (the file and
-    the live sink); a lost live sink leaves the list, so calls stop reaching it."""
+    """``log``/``send_columns``/``set_time`` on the streams ``streams()`` names when
+    called (every stream of a logger, its file, its live sink): a lost live sink leaves
+    the logger's list, so calls stop reaching it."""
 
-    def __init__(self, logger: RerunLogger) -> None:
-        self._logger = logger
+    def __init__(self, streams: Callable[[], list[rr.RecordingStream]]) -> None:
+        self._streams = streams
 
     def log(self, *args: Any, **kwargs: Any) -> None:
-        for r in self._logger._streams:
+        for r in self._streams():
             r.log(*args, **kwargs)
 
     def send_columns(self, *args: Any, **kwargs: Any) -> None:
-        for r in self._logger._streams:
+        for r in self._streams():
             r.send_columns(*args, **kwargs)
 
     def set_time(self, *args: Any, **kwargs: Any) -> None:
-        for r in self._logger._streams:
+        for r in self._streams():
             r.set_time(*args, **kwargs)
 
 
