@@ -220,10 +220,10 @@ class RerunLogger:
     LIVE_FLUSH_S = 15.0
     #: Frames are sent in batches. A send costs about a millisecond whatever its size
     #: (rerun builds its chunks in Python), so a recording file gets batches of about
-    #: ``SEND_POINTS`` robot positions (between ``LIVE_BATCH`` and ``MAX_BATCH``
-    #: frames); a live viewer gets ``LIVE_BATCH`` frames at a time, to follow the run.
+    #: ``SEND_POINTS`` robot positions (between ``MIN_BATCH`` and ``MAX_BATCH``
+    #: frames); a live viewer gets each of its frames (:attr:`LIVE_FPS`) at once.
     SEND_POINTS = 20_000
-    LIVE_BATCH = 10
+    MIN_BATCH = 10
     MAX_BATCH = 1000
     #: A live viewer gets at most this many frames a second of wall time (the file gets
     #: every frame): a fast run makes hundreds of frames a second, more than the web
@@ -304,10 +304,7 @@ class RerunLogger:
         self._frames: dict[str, list[Any]] = {
             k: [] for k in ("cylinders", "boxes", "transfers", "stations", "station_dark")
         }
-        if self.live is not None:
-            self.batch = self.LIVE_BATCH
-        else:
-            self.batch = min(self.MAX_BATCH, max(self.LIVE_BATCH, self.SEND_POINTS // world.n))
+        self.batch = min(self.MAX_BATCH, max(self.MIN_BATCH, self.SEND_POINTS // world.n))
         self.series_batch = 20 if self.live is not None else 200
         viz = world.cfg.viz
         self._color_by, self._rays, self._draw_transfers = (
@@ -627,11 +624,10 @@ class RerunLogger:
         b = self._frames
         k = self._k
         live = False
-        if self.live is not None:
+        if self.live is not None and not self._check_live():
             now = self._clock()
             if now >= self._live_next or self._final or world.step_index >= self.cfg.run.steps:
                 live, self._live_next = True, now + 1.0 / self.LIVE_FPS  # and the last
-        self._live_keep[k] = live
         self._steps[k] = world.step_index
         self._times[k] = world.time
         self._pos[k] = world.pos
@@ -670,6 +666,12 @@ class RerunLogger:
                     (_flip(fl.station_center[dark]), self._station_radius[dark])
                 )
             b["stations"].append(labels)
+        if self.live is not None:  # each kept frame at once, with the transfers since the last
+            self._live_carry.append(b["transfers"][k])
+            if live:
+                carry, self._live_carry = self._live_carry, []
+                pairs = carry[0] if len(carry) == 1 else np.concatenate(carry)
+                self._send_frames(self._to_live, np.array([k]), [pairs])
         out = self._out if live or self.live is None else self._to_file
         if self._rays:
             out.set_time("step", sequence=world.step_index)
@@ -697,8 +699,7 @@ class RerunLogger:
         return pos, heading, color
 
     def _flush_frames(self) -> None:
-        """Send the buffered frames: all of them to the file, the ones chosen for a live
-        viewer (:attr:`LIVE_FPS`) to it."""
+        """Send the buffered frames to the file (a live viewer got its own at once)."""
         b = self._frames
         k = self._k
         if not k:
@@ -707,18 +708,6 @@ class RerunLogger:
             self._check_live()
         if self.path is not None:
             self._send_frames(self._to_file, slice(0, k), b["transfers"])
-        if self.live is not None:
-            keep = np.flatnonzero(self._live_keep[:k])
-            pending, merged = self._live_carry, []
-            done = 0
-            for j in keep.tolist():  # a kept frame draws the transfers of those left out
-                pending.extend(b["transfers"][done : j + 1])
-                merged.append(np.concatenate(pending) if len(pending) > 1 else pending[0])
-                pending, done = [], j + 1
-            pending.extend(b["transfers"][done:k])
-            self._live_carry = pending
-            if len(keep):
-                self._send_frames(self._to_live, keep, merged)
         for v in b.values():
             v.clear()
         self._k = 0
@@ -799,7 +788,6 @@ class RerunLogger:
         self._alive = np.empty((m, n), bool)
         self._value = np.empty((m, n))
         self._lineage = np.empty((m, n, 4) if self.cfg.viz.color_by == "lineage" else 0, np.uint8)
-        self._live_keep = np.zeros(m, bool)
 
     def _log_processes(self, world: World, out: _Tee) -> None:
         """What the scenario's processes draw (items on the floor), on logged frames."""
