@@ -224,9 +224,11 @@ def _run_locked(
     if chosen is not None:
         header, payload = chosen
         replay = header["step"] - payload.get("sync_step", header["step"])
+        msg = f"resuming from the checkpoint at step {header['step']:,}"
         if replay:
             start = header["step"] - replay
-            _say(opts, f"replaying {replay} steps from the sync point at step {start}")
+            msg += f" (replaying {replay:,} steps from the sync point at step {start:,})"
+        _say(opts, msg)
         sync = _resume_world(world, header, payload, folder, doc)
         recorder.restore(payload["recorder"])  # verified by resume.choose: cuts, never pads
     ident = resume.identity(scenario.name, cfg, recorder.run_id)

@@ -379,6 +379,10 @@ def test_a_write_that_does_not_fit_is_cut_back_to_the_last_whole_row(tmp_path):
     assert raw.endswith(b"\n") and {len(x.split(",")) for x in lines} == {11}
     assert all(x.split(",")[-1] for x in lines)  # no row cut inside its last value
     _intact(out)
+    cmd = [c for c in _cli(out, 3000, "--no-rrd", resume=True) if c != "--quiet"]
+    r = _run(cmd)  # room again: the resume says where it continues from
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"resuming from the checkpoint at step {header['step']:,}")
 
 
 def test_a_checkpoint_that_does_not_fit_leaves_the_previous_one_whole(tmp_path, reference):
