@@ -15,9 +15,9 @@ probe file. The :class:`Recorder` is an observer that streams what the world doe
 ``summary.json``   final figures, status, wall time
 
 A metrics row reaches its file at the end of each recording interval; receptions wait
-and are written in blocks, at every tenth metrics row or at the first row after 4,096
-have gathered (each write costs more than the rows it formats, and a small run makes
-only a few rows an interval), and at every checkpoint, at the end and after a failure.
+and are written in blocks, at every tenth metrics row or as soon as 4,096 have gathered
+(each write costs more than the rows it formats, and a small run makes only a few rows
+an interval), and at every checkpoint, at the end and after a failure.
 The CSV files are written a whole block of rows at a time (:class:`RowFile`): a write
 that the disk or a size limit stops part way is cut back, so each file ends with a
 complete row whatever happens; a SIGKILL can leave receptions.csv some intervals behind
@@ -429,6 +429,8 @@ class Recorder:
                 self._rec_ints.append(ints.copy())
                 self._rec_floats.append(floats.copy())
                 self._rec_rows += len(ints)
+                if self._rec_rows >= _ROWS_PER_WRITE:  # a long interval: memory stays bounded
+                    self.flush()
 
     def due(self, step: int) -> bool:
         """Whether :meth:`on_step` at ``step`` does more than add message counts and
@@ -496,7 +498,7 @@ class Recorder:
         if self._writer is not None:
             self._writer.writerow([_fmt(row.get(k, "")) for k in self.columns])
         self._rows_unwritten += 1
-        if self._rows_unwritten >= _INTERVALS_PER_WRITE or self._rec_rows >= _ROWS_PER_WRITE:
+        if self._rows_unwritten >= _INTERVALS_PER_WRITE:
             self.flush()
 
     def flush(self) -> None:

@@ -260,9 +260,9 @@ def test_receptions_reach_the_file_every_ten_rows_or_once_enough_wait(tmp_path, 
     assert rec._rec_rows == 0 and rows_on_disk() > 0
     monkeypatch.setattr(record, "_ROWS_PER_WRITE", 3)
     before = rows_on_disk()
-    for _ in range(5):  # one row, more than three receptions waiting: written now
+    while rows_on_disk() == before:  # three or more wait: written at once, no row needed
         world.step()
-    assert rec._rec_rows == 0 and rows_on_disk() > before + 3
+    assert world.step_index < 55 and rec._rec_rows == 0 and rows_on_disk() >= before + 3
     monkeypatch.setattr(record, "_ROWS_PER_WRITE", 4096)
     world.step()
     waiting = rec._rec_rows
@@ -297,8 +297,9 @@ def test_a_row_file_cuts_a_write_the_disk_stopped_back_to_where_it_began(tmp_pat
 
 
 def test_a_failed_write_leaves_whole_rows_and_a_retry_writes_each_row_once(tmp_path, monkeypatch):
-    monkeypatch.setattr(record, "_ROWS_PER_WRITE", 7)  # several chunks per write
     rec, logged = _logged_run(tmp_path, 40, 60)
+    assert rec._rec_rows > 3 * 7  # all still waiting
+    monkeypatch.setattr(record, "_ROWS_PER_WRITE", 7)  # several chunks for this write
     path = tmp_path / "run" / "receptions.csv"
     before = path.read_bytes()
     real, calls = os.pwrite, []
