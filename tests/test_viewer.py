@@ -204,7 +204,7 @@ def test_a_live_run_streams_robots_and_series_into_the_viewer(tmp_path, monkeypa
     assert result.exit_code == 0
     assert probe.steps is not None, "the viewer never got the run's steps while it ran"
     assert probe.steps[0] == 0 and 200 <= probe.steps[1] <= 400
-    for entity in ("/arena/robots", "/arena/headings", "/metrics/performance/mean"):
+    for entity in ("/arena/robots", "/arena/transfers", "/metrics/performance/mean"):
         assert entity in probe.entities, (entity, sorted(probe.entities))
     # the file got everything, viewer or not
     assert result.summary["status"] == "completed"

@@ -68,15 +68,16 @@ def test_recording_holds_the_entities_and_the_world_positions(tmp_path):
     for entity in (
         "/arena/walls",
         "/arena/robots",
-        "/arena/headings",
         "/arena/transfers",
         "/metrics/performance/mean",
         "/metrics/genes/accepted",
         "/metrics/diversity",
     ):
         assert entity in rows, entity
-    # frames at steps 0, 5, ..., 100 plus the static row of constant components
-    assert rows["/arena/robots"] == 21 + 1
+    # frames at steps 0, 5, ..., 100 plus the static rows of constant components (the
+    # disks' radii and labels, the heading marks' colour)
+    assert rows["/arena/robots"] == 21 + 2
+    assert "/arena/headings" not in rows  # the marks are on the robots' entity
     assert rows["/metrics/performance/mean"] == 5 + 1  # and its static name and colour
     seen = 0
     for ch in chunks:
@@ -178,9 +179,13 @@ def test_a_live_viewer_gets_a_few_frames_a_second_and_every_transfer(tmp_path, m
     steps = sorted(tap.frames)
     kept = [steps[i] for i in range(0, len(steps), 4)] + [steps[-1]]
     assert len(steps) == 35 and kept[-2:] == [96, 100]
+    for ch in _chunks(live_path):  # each live frame's disks and marks in one chunk
+        if str(ch.entity_path) == "/arena/robots" and "step" in ch.to_record_batch().to_pydict():
+            names = set(ch.to_record_batch().schema.names)
+            assert {"Points2D:positions", "Arrows2D:vectors"} <= names, names
     file, live = _by_step(path), _by_step(live_path)
     assert sorted(file["/arena/robots"]) == steps
-    assert sorted(live["/arena/robots"]) == kept == sorted(live["/arena/headings"])
+    assert sorted(live["/arena/robots"]) == kept
     for name in ("/metrics/performance/mean", "/metrics/diversity"):
         assert live[name] == file[name]  # every series point
     since, total = [], 0
@@ -225,8 +230,10 @@ def test_each_frame_draws_its_own_steps_state_across_sends(tmp_path):
         assert np.array(robots["Points2D:colors"], dtype=np.uint32).tolist() == [
             int.from_bytes(bytes(c), "big") for c in want["colours"]
         ]
-        heads = got["/arena/headings"][step]
-        np.testing.assert_allclose(heads["Arrows2D:vectors"], want["heading"], atol=1e-6)
+        # the heading marks: one chunk with the disks, so a viewer never shows one without
+        # the other
+        np.testing.assert_allclose(robots["Arrows2D:origins"], want["pos"], atol=1e-6)
+        np.testing.assert_allclose(robots["Arrows2D:vectors"], want["heading"], atol=1e-6)
         origins, ends = _arrows(got["/arena/transfers"][step])
         np.testing.assert_allclose(origins, want["from"], atol=1e-6)
         np.testing.assert_allclose(ends, want["to"], atol=1e-6)

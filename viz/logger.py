@@ -10,7 +10,7 @@ Entity layout (rerun's 2D view is y-down, so every y is flipped):
 ``arena/floor`` (an image of the floor the ground sensors read: grey level, powered floor
 tinted yellow, stations blue), ``arena/walls``, ``arena/obstacles``, ``arena/zones``,
 ``arena/lights`` (static),
-``arena/robots`` (disks), ``arena/headings`` (arrows), ``arena/objects``,
+``arena/robots`` (disks, and arrows for their headings), ``arena/objects``,
 ``arena/transfers`` (arrows from sender to receiver of the genes accepted since the last
 frame), ``arena/<name>`` (what the scenario's processes draw: ``arena/items``),
 ``arena/stations`` (occupancy labels, and what a station that runs empty still holds or
@@ -569,8 +569,9 @@ class RerunLogger:
             ),
             static=True,
         )
-        rec.log(
-            "arena/headings",
+        rec.log(  # heading marks on the robots' own entity: a frame's disks and marks are
+            # one chunk, which a live viewer cannot show half of (it did, as two entities)
+            "arena/robots",
             rr.Arrows2D.from_fields(colors=[[255, 255, 255]], radii=[r / 10], draw_order=11),
             static=True,
         )
@@ -731,8 +732,13 @@ class RerunLogger:
         n = self._pos.shape[1]
         each = np.full(k, n)
         pos, heading, color = self._robot_columns(sel)
-        send("arena/robots", rr.Points2D.columns(positions=pos, colors=color).partition(each))
-        send("arena/headings", rr.Arrows2D.columns(origins=pos, vectors=heading).partition(each))
+        send(
+            "arena/robots",
+            [
+                *rr.Points2D.columns(positions=pos, colors=color).partition(each),
+                *rr.Arrows2D.columns(origins=pos, vectors=heading).partition(each),
+            ],
+        )
         if b["cylinders"] and len(b["cylinders"][0]):
             m = len(b["cylinders"][0])
             send(
