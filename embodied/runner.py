@@ -597,7 +597,7 @@ def _report(
         print(
             f"error: run failed at step {world.step_index}: {summary['error']} "
             + (
-                f"(--resume {folder.path} continues from its last checkpoint, step {saved:,})"
+                f"(--resume {folder.path} continues from its last checkpoint, step {saved})"
                 if saved is not None
                 else "(it has no checkpoint to resume from)"
             ),

@@ -370,9 +370,7 @@ def test_a_write_that_does_not_fit_is_cut_back_to_the_last_whole_row(tmp_path):
     r = _run(cmd, preexec_fn=_limited(200_000))
     assert r.returncode == 1 and "File too large" in r.stderr, r.stderr
     header, _ = load_checkpoint(out)  # the error names the step a resume continues from
-    assert r.stderr.strip().endswith(
-        f"continues from its last checkpoint, step {header['step']:,})"
-    )
+    assert r.stderr.strip().endswith(f"continues from its last checkpoint, step {header['step']})")
     raw = (out / "receptions.csv").read_bytes()
     assert 190_000 < len(raw) <= 200_000, len(raw)
     lines = raw.decode().splitlines()
