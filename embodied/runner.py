@@ -424,9 +424,20 @@ def _recorded(doc: dict[str, Any], folder: RunFolder) -> bool:
     return (folder / "recording.rrd").exists()  # a run from before config.json said
 
 
+def _recording_base(doc: dict[str, Any], folder: RunFolder) -> Path:
+    """The first recording of the run being resumed. ``config.json`` names it by its
+    absolute path, so a run folder copied or moved since has its own one in it."""
+    if not doc.get("recording"):
+        return folder / "recording.rrd"
+    path = Path(doc["recording"])
+    if path.parent != folder.path and (folder / path.name).is_file():
+        return folder / path.name
+    return path
+
+
 def _repair_recordings(doc: dict[str, Any], folder: RunFolder) -> None:
     """Give the recordings of a run killed mid-write their footer back (said on stderr)."""
-    base = Path(doc["recording"]) if doc.get("recording") else folder / "recording.rrd"
+    base = _recording_base(doc, folder)
     parts = [base, *sorted(base.parent.glob(f"{base.stem}.part*{base.suffix}"))]
     parts = [p for p in parts if p.is_file()]
     if not parts:

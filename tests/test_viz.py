@@ -497,3 +497,47 @@ def test_stations_that_run_empty_show_what_they_hold_and_go_dark(tmp_path):
     assert any(x.endswith("dark") for x in labels), labels
     assert any(x.endswith("%") for x in labels), labels
     assert 0 in dark and max(dark) > 0  # a dark disc over each empty station, per frame
+
+
+def test_a_disk_without_room_for_the_next_frames_stops_the_recording_whole(tmp_path, monkeypatch):
+    import os
+
+    from viz.repair import verify_recording
+
+    w = make_world(12, **{"viz.every": 5})
+    path = tmp_path / "run.rrd"
+    logger = RerunLogger(w, path=path)
+    logger.batch = 4  # a batch every 20 steps
+    w.attach(logger)
+    logger.on_start(w)
+    for _ in range(40):
+        w.step()
+    grown = path.stat().st_size
+    real = os.statvfs
+
+    class Full:  # the disk as statvfs reports it, with 300 kB free
+        def __init__(self, st):
+            self.f_frsize, self.f_bavail = 1, 300_000
+
+    monkeypatch.setattr(os, "statvfs", lambda p: Full(real(p)))
+    with pytest.raises(OSError) as caught:
+        for _ in range(40):
+            w.step()
+    err = caught.value
+    assert err.errno == 28 and err.filename == str(path)
+    assert "No space left on device" in str(err) and "MB free" in str(err)
+    assert verify_recording(path) is None  # closed, with its footer
+    assert path.stat().st_size > grown
+    size = path.stat().st_size
+    for _ in range(40):
+        w.step()  # the run's failure path may still step and close: nothing more is sent
+    logger.close()
+    assert path.stat().st_size == size
+    steps = {
+        s
+        for ch in _chunks(path)
+        if str(ch.entity_path) == "/arena/robots"
+        for s in ch.to_record_batch().to_pydict().get("step", [])
+        if s is not None
+    }
+    assert steps == set(range(0, 40, 5))  # the batches sent before the one refused (40 to 55)

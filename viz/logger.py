@@ -22,8 +22,14 @@ frame), ``arena/<name>`` (what the scenario's processes draw: ``arena/items``),
 
 from __future__ import annotations
 
+import atexit
+import ctypes
+import errno
 import math
+import os
+import resource
 import socket
+import stat
 import sys
 import threading
 import time
@@ -49,7 +55,18 @@ from viz.procs import (
     viewer_ready,
 )
 
-__all__ = ["SERIES", "RerunLogger", "blueprint", "colormap", "serve_web", "spawn_viewer"]
+__all__ = [
+    "SERIES",
+    "RerunLogger",
+    "blueprint",
+    "colormap",
+    "recording_write_error",
+    "serve_web",
+    "spawn_viewer",
+]
+
+#: recording streams whose file writer is stuck (:meth:`RerunLogger._lose_file`)
+_STUCK: list[rr.RecordingStream] = []
 
 SERIES = {
     "performance/mean": "mean_performance",
@@ -199,6 +216,11 @@ class RerunLogger:
     frames left out before it, and always the last frame). Flushes to a live sink are
     bounded (``LIVE_FLUSH_S``), so a run never blocks on a viewer.
 
+    The recording file is written by rerun's own thread; a write that fails there (a
+    full disk, a file-size limit) is found at the next :meth:`sync` (every checkpoint)
+    or at :meth:`close`, which then raise it as an :class:`OSError` naming the file
+    (:func:`recording_write_error`) and send nothing more to it.
+
     Args:
         world: the world to watch.
         scenario: application name shown in the viewer.
@@ -218,6 +240,9 @@ class RerunLogger:
     """
 
     LIVE_FLUSH_S = 15.0
+    #: How long :meth:`sync` and :meth:`close` wait for rerun's writer to reach the file:
+    #: bounded only against a hung disk.
+    FILE_FLUSH_S = 120.0
     #: Frames are sent in batches. A send costs about a millisecond whatever its size
     #: (rerun builds its chunks in Python), so a recording file gets batches of about
     #: ``SEND_POINTS`` robot positions (between ``MIN_BATCH`` and ``MAX_BATCH``
@@ -275,6 +300,9 @@ class RerunLogger:
             raise ValueError("RerunLogger needs a path, spawn or serve")
         app = f"embodied-{scenario}"
         self.rec = rr.RecordingStream(app, recording_id=recording_id)
+        # a pipe or a device (/dev/null) has no size to check nor a footer to look for
+        p = self.path
+        self._regular = p is not None and (p.is_file() or not p.exists())
         if self.path is not None:
             self.rec.set_sinks(rr.FileSink(str(self.path)))
             if live_urls:
@@ -316,6 +344,9 @@ class RerunLogger:
         self._drawers = tuple(p.draw for p in world.processes if getattr(p, "draw", None))
         self._buffers(world.n)
         self._closed = False
+        self.file_error: OSError | None = None
+        self._file_closed = False
+        self._file_size = self._batch_bytes = 0
         self.frames = 0
         self.step = self._series_from = world.step_index
 
@@ -359,13 +390,12 @@ class RerunLogger:
             return
         self._flush_frames()
         self._flush_series()
-        if self.path is not None:
-            self.rec.flush(timeout_sec=120.0)
+        self._flush_file()
 
     def close(self) -> None:
         """Send what is buffered and close the recording. Never raises for a viewer: a
         live sink gets at most ``LIVE_FLUSH_S`` seconds; its processes stay up (see
-        :meth:`serve_until_interrupted`)."""
+        :meth:`serve_until_interrupted`). Raises the file's write error, once."""
         if self._closed:
             return
         self._closed = True
@@ -373,11 +403,79 @@ class RerunLogger:
         self._flush_series()
         if self.live is not None and self.live is not self.rec:
             self._flush_live()
-        if self.path is not None:
-            self.rec.flush(timeout_sec=120.0)  # a file: bounded only against a hung disk
-            self.rec.disconnect()
-        elif self.live is not None:
+        if self.path is not None and self.file_error is None:
+            self._flush_file()
+            self._close_file()
+            if self._regular and not _has_footer(self.path):
+                problem = _verify(self.path)
+                if problem is not None:  # rerun's writer could not add the footer
+                    self.file_error = recording_write_error(self.path, problem, 0.0)
+                    raise self.file_error
+        elif self.path is None and self.live is not None:
             self._flush_live()
+
+    def _flush_file(self) -> None:
+        """Wait until the recording file holds everything sent; raise its write error."""
+        if self.path is None or self.file_error is not None:
+            return
+        try:
+            self.rec.flush(timeout_sec=self.FILE_FLUSH_S)
+        except Exception as exc:  # rerun raises RuntimeError for a dead writer or a timeout
+            err = recording_write_error(self.path, exc, self.FILE_FLUSH_S)
+            self._lose_file(err, stuck=_timed_out(exc))
+
+    def _check_room(self) -> None:
+        """Stop recording, with a whole file, before rerun's writer meets a full disk or
+        a file-size limit: the next batch of frames, and the footer that closes the file,
+        must fit. (A write that fails in rerun's thread cuts the file without its footer,
+        and can leave that thread's flush waiting for good, so that the stream can
+        neither flush nor close, nor the process exit.) The room asked for is twice the
+        most the file has grown from one batch to the next, a sixteenth of its size for
+        the footer (about 2 % of it) and 256 kB."""
+        if not self._regular or self.file_error is not None:
+            return
+        size = os.stat(self.path).st_size
+        self._batch_bytes = max(self._batch_bytes, size - self._file_size)
+        self._file_size = size
+        need = 2 * self._batch_bytes + size // 16 + (256 << 10)
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        disk = os.statvfs(self.path.parent)
+        free = disk.f_bavail * disk.f_frsize
+        if limit != resource.RLIM_INFINITY and size + need > limit:
+            why = f"File too large (the next frames would pass the size limit, {limit:,} bytes)"
+            err = OSError(errno.EFBIG, why, str(self.path))
+        elif free < need:
+            mb = f"{need / 1e6:.1f} MB needed, {free / 1e6:.1f} MB free"
+            err = OSError(errno.ENOSPC, f"No space left on device ({mb})", str(self.path))
+        else:
+            return
+        self._flush_file()
+        self._close_file()
+        self._lose_file(err)
+
+    def _lose_file(self, err: OSError, stuck: bool = False) -> None:
+        """Send nothing more to the file, and raise ``err``. ``stuck``: a flush timed
+        out, so rerun's writer is stuck and closing its stream would wait for good.
+        rerun closes every stream at exit, and every stream nothing refers to any more:
+        this one is kept alive to the end of the process, and rerun's exit handler is not
+        run."""
+        self.file_error = err
+        self._streams = [r for r in self._streams if r is not self.rec]
+        self._to_file = _Tee(list)
+        if stuck:
+            self._file_closed = True
+            _STUCK.append(self.rec)
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(self.rec))
+            atexit.unregister(getattr(rr, "rerun_shutdown", lambda: None))
+        else:
+            self._close_file()
+        raise err
+
+    def _close_file(self) -> None:
+        """Close the recording stream (rerun then writes the file's footer)."""
+        if not self._file_closed:
+            self._file_closed = True
+            self.rec.disconnect()
 
     def _flush_live(self) -> None:
         live = self.live
@@ -707,7 +805,8 @@ class RerunLogger:
             return
         if self.live is not None:
             self._check_live()
-        if self.path is not None:
+        if self.path is not None and self.file_error is None:
+            self._check_room()
             self._send_frames(self._to_file, slice(0, k), b["transfers"])
         for v in b.values():
             v.clear()
@@ -935,6 +1034,63 @@ class _Tee:
     def set_time(self, *args: Any, **kwargs: Any) -> None:
         for r in self._streams():
             r.set_time(*args, **kwargs)
+
+
+def recording_write_error(path: Path, exc: BaseException | str, waited: float) -> OSError:
+    """The OSError behind a failed flush of rerun's file writer, named after the file.
+
+    rerun writes the file from a thread of its own, which stops at the first failed
+    write and tells the flush only "File-writer thread shut down prematurely" (or
+    nothing, so that the flush times out). Appending one byte to the file (then cutting
+    it back) meets the same limit again and gives the operating system's own error,
+    ``[Errno 27] File too large`` or ``[Errno 28] No space left on device``; if that
+    byte fits, a file-size limit or a disk within 1 MB of the file's end is named
+    instead, then a flush that timed out, and otherwise rerun's own words.
+    """
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK)
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):  # a pipe, a device: nothing to probe
+                raise ValueError
+            size = os.fstat(fd).st_size
+            os.pwrite(fd, b"\0", size)
+            os.ftruncate(fd, size)
+        finally:
+            os.close(fd)
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        if limit != resource.RLIM_INFINITY and size + (1 << 20) > limit:
+            return OSError(errno.EFBIG, os.strerror(errno.EFBIG), str(path))
+        disk = os.statvfs(path.parent)
+        if disk.f_bavail * disk.f_frsize < (1 << 20):
+            return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+    except OSError as err:
+        return OSError(err.errno, err.strerror, str(path))
+    except ValueError:
+        pass
+    if _timed_out(exc):
+        why = f"rerun's writer did not finish within {waited:.0f} s"
+        return OSError(errno.ETIMEDOUT, why, str(path))
+    return OSError(errno.EIO, f"rerun could not write the recording ({exc})", str(path))
+
+
+def _timed_out(exc: BaseException | str) -> bool:
+    return "timed out" in str(exc).lower()
+
+
+def _has_footer(path: Path) -> bool:
+    """Whether the file ends with rerun's RRD footer (``RRF2FOOT`` and a version)."""
+    try:
+        with path.open("rb") as f:
+            f.seek(max(0, path.stat().st_size - 12))
+            return f.read(12)[:8] == b"RRF2FOOT"
+    except OSError:
+        return False
+
+
+def _verify(path: Path) -> str | None:
+    from viz.repair import verify_recording
+
+    return verify_recording(path)
 
 
 def _warn(msg: str) -> None:

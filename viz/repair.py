@@ -1,7 +1,8 @@
-"""Repairing a recording cut short: an ``.rrd`` written by a process that was killed.
+"""Repairing a recording cut short: an ``.rrd`` whose writer was killed or failed.
 
 rerun writes an RRD footer (its manifest) when a recording is closed; a run killed by
-SIGKILL or a power cut leaves a file without it, which ``rerun rrd verify`` rejects and
+SIGKILL or a power cut, or a write that did not fit (a full disk, a file-size limit),
+leaves a file without it, which ``rerun rrd verify`` rejects and
 the viewer reads only slowly. Every message before the cut is intact, so rewriting the
 file with ``rerun rrd merge --continue-on-error`` (the rerun CLI that ships with
 rerun-sdk) gives a complete recording of everything logged up to the cut. A resumed
@@ -62,7 +63,7 @@ def repair_recording(path: Path) -> str | None:
         )
         if r.returncode == 0 and verify_recording(tmp) is None:
             os.replace(tmp, path)
-            return f"{problem} (the run that wrote it was killed); rewritten with its footer"
+            return f"{problem} (cut short by its run); rewritten with its footer"
     finally:
         with contextlib.suppress(OSError):
             tmp.unlink(missing_ok=True)
