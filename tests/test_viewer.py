@@ -326,6 +326,38 @@ def test_no_rerun_process_or_public_port_outlives_its_command(tmp_path):
 
 
 @needs_proc
+def test_a_web_server_killed_mid_run_is_one_warning_line(tmp_path):
+    tag = uuid.uuid4().hex
+    env = {**os.environ, "EMBODIED_TEST_TAG": tag, "PYTHONUNBUFFERED": "1"}
+    env.pop("RUST_LOG", None)
+    out = tmp_path / "run"
+    cmd = ["scenarios/phototaxis.py", "--robots", "6", "--steps", "60000", "--out", str(out)]
+    p = _run_cli([*cmd, "--serve"], env)
+    try:
+        _wait_for(p, "web viewer: http://")
+        time.sleep(2)
+        server = [pid for pid in _tagged(tag) if pid != p.pid]
+        assert server, "no rerun server among the run's processes"
+        for pid in server:
+            os.kill(pid, signal.SIGKILL)
+        _, err = p.communicate(timeout=300)
+    finally:
+        p.kill()
+    assert p.returncode == 0, err
+    ours = ("phototaxis ", "warning: port ")  # progress, and a port taken by another test
+    lines = [x for x in err.splitlines() if x.strip() and not x.startswith(ours)]
+    assert len(lines) == 1, err  # and ours: rerun's gRPC client is quiet
+    assert lines[0].startswith("warning: the web viewer server exited at step "), err
+    assert _summary_status(out) == "completed"
+
+
+def _summary_status(folder: Path) -> str:
+    import json
+
+    return json.loads((folder / "summary.json").read_text())["status"]
+
+
+@needs_proc
 def test_a_taken_port_is_said_and_never_shared(tmp_path, capsys):
     import socket
 

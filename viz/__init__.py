@@ -9,14 +9,16 @@ import sys
 
 #: rerun's log filter while this package imports it (rerun reads ``RUST_LOG`` once, on
 #: import), unless the user sets ``RUST_LOG``: rerun's default, without the lines its
-#: file writer and recording stream print when a recording file cannot be written. The
-#: run reports that itself, in one line naming the file (:class:`viz.logger.RerunLogger`).
+#: file writer and recording stream print when a recording file cannot be written, nor
+#: the one its gRPC client prints when a viewer it streams to has gone. The run reports
+#: both itself, in one line (:class:`viz.logger.RerunLogger`).
 RERUN_LOG = ",".join(
     (
         "warn",
         "re_log_encoding::rrd::file_sink=off",
         "re_log_encoding::rrd::encoder=off",
         "re_sdk::recording_stream=off",
+        "re_grpc_client::write=off",
     )
 )
 
