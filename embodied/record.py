@@ -307,6 +307,7 @@ class RowFile:
 
     def __init__(self, path: Path, keep: int | None = None) -> None:
         flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if keep is None else 0)
+        self.path = path
         self._fd = os.open(path, flags, 0o666)
         if keep is not None:
             os.ftruncate(self._fd, keep)
@@ -318,9 +319,9 @@ class RowFile:
         try:
             while done < len(data):
                 done += os.pwrite(self._fd, data[done:], self.size + done)
-        except OSError:
+        except OSError as exc:
             self.cut(self.size)
-            raise
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
         self.size += len(data)
 
     def cut(self, size: int) -> None:

@@ -215,7 +215,7 @@ def _run_locked(
         evaluator=scenario.evaluator(cfg) if scenario.evaluator is not None else None,
     )
     if opts.rrd is not None and not opts.no_rrd:
-        _check_rrd(Path(opts.rrd))
+        _check_rrd(Path(opts.rrd), replace=opts.force or opts.resume)
     chosen = _choose_checkpoint(recorder, scenario, cfg, folder, doc) if opts.resume else None
     if opts.resume and chosen is None:
         return _nothing_to_do(opts, scenario, folder), None
@@ -314,6 +314,8 @@ def _run_locked(
         "compile_before_run_s": round(compiled0, 3),
         "setup_s": round(t0 - t_setup, 3),
     }
+    if getattr(logger, "recording_lost", None):  # the file stopped; the run went on
+        extra["recording_error"] = logger.recording_lost
     summary = _write_summary(recorder, world, status, wall, error, extra)
     if summary["status"] != status:  # the summary could not be written
         status, code = summary["status"], 1
@@ -352,11 +354,26 @@ def _choose_checkpoint(
     return header, payload
 
 
-def _check_rrd(path: Path) -> None:
-    """``--rrd FILE`` names a file that can be created (checked before any work)."""
+def _check_rrd(path: Path, replace: bool = False) -> None:
+    """``--rrd FILE`` names a regular file that can be created, and one that does not
+    exist yet unless ``replace`` (``--force``; a resume writes a new part beside it),
+    checked before any work. A pipe or a device would block or swallow the recording."""
     parent = path.parent if str(path.parent) else Path(".")
+    real = path.resolve()
     if path.is_dir() or not parent.is_dir() or not os.access(parent, os.W_OK):
         raise ConfigError("--rrd", str(path), "a file in an existing, writable folder")
+    if real.exists() and not real.is_file():
+        raise ConfigError("--rrd", str(path), "a regular file (not a pipe or a device)")
+    if real.exists():
+        if not replace:
+            raise ConfigError("--rrd", str(path), "a file that does not exist yet (or --force)")
+        return
+    try:
+        os.close(os.open(real, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        os.unlink(real)
+    except OSError as exc:
+        why = f"a file that can be created ({exc.strerror})"
+        raise ConfigError("--rrd", str(path), why) from None
 
 
 def _write_summary(
@@ -596,7 +613,8 @@ def _report(
         lines.append(f"  ({more} more external_* column{'s' if more > 1 else ''} in metrics.csv)")
     lines.append(f"  run folder: {folder.path}")
     if logger is not None and logger.path is not None:
-        lines.append(f"  recording:  {logger.path}")
+        lost = getattr(logger, "recording_lost", None)
+        lines.append(f"  recording:  {logger.path}" + (f" (incomplete: {lost})" if lost else ""))
         default = logger.path.parent == folder.path and logger.path.name.startswith("recording.")
         lines.append(f"  open it:    embodied view {folder.path if default else logger.path}")
     if logger is not None and logger.viewer_lost:

@@ -138,14 +138,17 @@ class SnapshotFile:
                 raise ValueError(f"{name} of shape {arr.shape}, not {field.shape}")
             parts.append(arr)
         f = self._f
-        f.seek(self.size + self.count * self.dtype.itemsize)
-        for arr in parts:
-            f.write(arr.data)
-        f.flush()
-        os.fsync(f.fileno())
-        self.count += 1
-        self._write_header()
-        f.flush()
+        try:
+            f.seek(self.size + self.count * self.dtype.itemsize)
+            for arr in parts:
+                f.write(arr.data)
+            f.flush()
+            os.fsync(f.fileno())
+            self.count += 1
+            self._write_header()
+            f.flush()
+        except OSError as exc:  # named, as the run's one error line names the file
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
 
     def steps(self) -> list[int]:
         """The step of every snapshot in the file."""
@@ -176,6 +179,9 @@ class SnapshotFile:
         """Flush and fsync (the header included)."""
         self._f.flush()
         os.fsync(self._f.fileno())
+
+    def fileno(self) -> int:
+        return self._f.fileno()
 
     def close(self) -> None:
         if not self._f.closed:

@@ -558,35 +558,29 @@ def test_a_recording_cut_by_sigkill_is_repaired_on_resume(tmp_path):
     assert set(range(0, header["step"] + 101, 5)) <= first | resumed
 
 
-def test_a_recording_that_would_not_fit_ends_the_run_whole_and_resumes(tmp_path):
-    """The logger stops recording.rrd, closed with its footer, before rerun's own
-    writer meets the limit, and the run ends as after any other failed write."""
+def test_a_recording_that_would_not_fit_stops_whole_and_the_run_goes_on(tmp_path):
+    """The logger stops recording.rrd, closed with its footer, before rerun's own writer
+    meets the limit; the recording is the viewer's copy, so the run warns and goes on."""
     pytest.importorskip("rerun")
     from viz.repair import verify_recording
 
     out, ref = tmp_path / "run", tmp_path / "reference"
-    assert _run(_cli(ref, 3000, "--no-rrd")).returncode == 0
+    few = {"record.receptions": "accepted"}
+    assert _run(_cli(ref, 3000, "--no-rrd", **few)).returncode == 0
     # recording.rrd (about 750 kB at 3,000 steps) is the file that would not fit in 600 kB
-    r = _run(_cli(out, 3000), preexec_fn=_limited(600_000))
-    assert r.returncode == 1
-    err = r.stderr.strip()
-    assert len(err.splitlines()) == 1, err  # none of rerun's own lines
-    assert err.startswith("error: run failed at step ") and "[Errno 27] File too large" in err
-    assert "size limit, 600,000 bytes" in err and f"'{out / 'recording.rrd'}'" in err, err
-    s = _summary(out)
-    assert s["status"] == "failed" and "recording.rrd" in s["error"]
-    assert 0 < s["steps"] < 3000 and f"step {s['steps']}" in err
-    assert verify_recording(out / "recording.rrd") is None  # closed with its footer
-    header, _ = load_checkpoint(out)
-    assert header["step"] == s["steps"] - 100  # the checkpoint it failed at was not written
-    _intact(out)
-    r = _run(_cli(out, 3000, resume=True))  # room again
+    r = _run(_cli(out, 3000, **few), preexec_fn=_limited(600_000))
     assert r.returncode == 0, r.stderr
-    assert _files(out) == _files(ref)
-    assert verify_recording(out / "recording.part2.rrd") is None
-    first, resumed = _frame_steps(out / "recording.rrd"), _frame_steps(out / "recording.part2.rrd")
-    assert min(resumed) == header["step"] and max(first) >= header["step"]
-    assert set(range(0, 3001, 5)) <= first | resumed
+    err = r.stderr.strip()
+    assert len(err.splitlines()) == 1, err  # ours, and none of rerun's own lines
+    assert err.startswith("warning: [Errno 27] File too large (the next frames would pass")
+    assert f"size limit, 600,000 bytes): '{out / 'recording.rrd'}'" in err, err
+    assert "the recording stops at step" in err and "the run goes on" in err
+    s = _summary(out)
+    assert s["status"] == "completed" and "recording.rrd" in s["recording_error"]
+    assert _files(out) == _files(ref)  # the data are the run's, whole
+    assert verify_recording(out / "recording.rrd") is None  # closed, with its footer
+    steps = _frame_steps(out / "recording.rrd")
+    assert steps == set(range(0, max(steps) + 1, 5)) and 500 < max(steps) < 3000
 
 
 # the child's rerun writer meets the limit itself: the logger's room check is off, and a
@@ -595,32 +589,34 @@ def test_a_recording_that_would_not_fit_ends_the_run_whole_and_resumes(tmp_path)
 UNCHECKED = textwrap.dedent(
     """
     import sys
+    from embodied import runner
     from viz.logger import RerunLogger
-    RerunLogger._check_room = lambda self: None
+    RerunLogger._room_for = lambda self, frames: frames
     RerunLogger.FILE_FLUSH_S = 5.0
+    runner._check_rrd = lambda path, replace=False: None
     from embodied.cli import main
     sys.exit(main(sys.argv[1:]))
     """
 )
 
 
-def test_a_recording_write_that_fails_in_rerun_ends_the_run_in_one_line(tmp_path):
+def test_a_recording_write_that_fails_in_rerun_is_one_warning_line(tmp_path):
     pytest.importorskip("rerun")
     for k in range(2):
         out = tmp_path / f"run{k}"
         cmd = [sys.executable, "-c", UNCHECKED, *_cli(out, 800)[3:]]
         r = _run(cmd, preexec_fn=_limited(200_000), cwd=ROOT)  # and no hang at exit
-        assert r.returncode == 1
+        assert r.returncode == 0, r.stderr
         err = r.stderr.strip()
         assert len(err.splitlines()) == 1, err
-        assert f"[Errno 27] File too large: '{out / 'recording.rrd'}'" in err, err
-        assert _summary(out)["status"] == "failed"
+        assert err.startswith(f"warning: [Errno 27] File too large: '{out / 'recording.rrd'}'")
+        assert _summary(out)["status"] == "completed"
 
 
-def test_a_recording_writer_that_stops_ends_the_run_and_the_process(tmp_path):
+def test_a_recording_writer_that_stops_is_left_and_the_process_exits(tmp_path):
     """A writer that takes nothing more (here a pipe nobody reads; a disk that hangs, or
     rerun's writer stopped with a flush queued behind its failed write) makes the flush
-    time out; the run then fails in one line and the process exits, where rerun's exit
+    time out; the run warns and goes on, and the process exits, where rerun's exit
     handler would wait on that writer for good."""
     pytest.importorskip("rerun")
     pipe = tmp_path / "pipe.rrd"
@@ -635,7 +631,7 @@ def test_a_recording_writer_that_stops_ends_the_run_and_the_process(tmp_path):
     finally:
         proc.kill()
         os.close(reader)
-    assert proc.returncode == 1
+    assert proc.returncode == 0, err
     assert len(err.strip().splitlines()) == 1, err
     assert f"[Errno 110] rerun's writer did not finish within 2 s: '{pipe}'" in err, err
 
@@ -646,16 +642,34 @@ def test_a_copied_run_folder_resumes_with_its_own_recordings(tmp_path):
 
     out = tmp_path / "run"
     cmd = [sys.executable, "-c", UNCHECKED, *_cli(out, 800)[3:]]
-    assert _run(cmd, preexec_fn=_limited(200_000), cwd=ROOT).returncode == 1
+    assert _run(cmd, preexec_fn=_limited(200_000), cwd=ROOT).returncode == 0
     assert verify_recording(out / "recording.rrd") is not None  # cut without its footer
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)  # config.json still names run/recording.rrd
-    r = _run(_cli(copy, 800, resume=True))
+    r = _run(_cli(copy, 1000, resume=True))  # extended by 200 steps
     assert r.returncode == 0, r.stderr
     assert "recording.rrd" in r.stderr and "rewritten with its footer" in r.stderr, r.stderr
     assert verify_recording(copy / "recording.rrd") is None  # the copy's own one, repaired
     assert verify_recording(out / "recording.rrd") is not None  # the original untouched
     assert (copy / "recording.part2.rrd").is_file() and not (out / "recording.part2.rrd").exists()
+
+
+def test_rrd_refuses_an_existing_file_a_pipe_or_a_device_before_work(tmp_path):
+    taken = tmp_path / "other.rrd"
+    taken.write_bytes(b"another run's recording")
+    pipe = tmp_path / "pipe.rrd"
+    os.mkfifo(pipe)
+    full = tmp_path / "full.rrd"
+    full.symlink_to("/dev/full")
+    for path, allowed in ((taken, "does not exist yet"), (pipe, "regular"), (full, "regular")):
+        out = tmp_path / f"run-{path.stem}"
+        r = _run(_cli(out, 100, "--rrd", str(path)))
+        assert r.returncode == 2 and r.stderr.startswith("error: --rrd"), r.stderr
+        assert allowed in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert not out.exists()
+    assert taken.read_bytes() == b"another run's recording"
+    r = _run(_cli(tmp_path / "forced", 100, "--rrd", str(taken), "--force"))
+    assert r.returncode == 0, r.stderr
 
 
 def _frame_steps(path: Path) -> set[int]:

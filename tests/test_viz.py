@@ -499,7 +499,9 @@ def test_stations_that_run_empty_show_what_they_hold_and_go_dark(tmp_path):
     assert 0 in dark and max(dark) > 0  # a dark disc over each empty station, per frame
 
 
-def test_a_disk_without_room_for_the_next_frames_stops_the_recording_whole(tmp_path, monkeypatch):
+def test_a_disk_without_room_for_the_next_frames_stops_the_recording_whole(
+    tmp_path, monkeypatch, capfd
+):
     import os
 
     from viz.repair import verify_recording
@@ -512,27 +514,27 @@ def test_a_disk_without_room_for_the_next_frames_stops_the_recording_whole(tmp_p
     logger.on_start(w)
     for _ in range(40):
         w.step()
-    grown = path.stat().st_size
     real = os.statvfs
 
-    class Full:  # the disk as statvfs reports it, with 300 kB free
+    class Full:  # the disk as statvfs reports it, with 100 kB free
         def __init__(self, st):
-            self.f_frsize, self.f_bavail = 1, 300_000
+            self.f_frsize, self.f_bavail = 1, 100_000
 
     monkeypatch.setattr(os, "statvfs", lambda p: Full(real(p)))
-    with pytest.raises(OSError) as caught:
-        for _ in range(40):
-            w.step()
-    err = caught.value
-    assert err.errno == 28 and err.filename == str(path)
+    for _ in range(40):
+        w.step()  # the run goes on
+    err = logger.file_error
+    assert err is not None and err.errno == 28 and err.filename == str(path)
     assert "No space left on device" in str(err) and "MB free" in str(err)
+    warned = capfd.readouterr().err
+    assert warned.count("\n") == 1 and "the recording stops at step 55" in warned, warned
+    assert logger.recording_lost.endswith("it stopped at step 55")
     assert verify_recording(path) is None  # closed, with its footer
-    assert path.stat().st_size > grown
     size = path.stat().st_size
     for _ in range(40):
-        w.step()  # the run's failure path may still step and close: nothing more is sent
+        w.step()
     logger.close()
-    assert path.stat().st_size == size
+    assert path.stat().st_size == size  # nothing more was sent
     steps = {
         s
         for ch in _chunks(path)

@@ -216,10 +216,13 @@ class RerunLogger:
     frames left out before it, and always the last frame). Flushes to a live sink are
     bounded (``LIVE_FLUSH_S``), so a run never blocks on a viewer.
 
-    The recording file is written by rerun's own thread; a write that fails there (a
-    full disk, a file-size limit) is found at the next :meth:`sync` (every checkpoint)
-    or at :meth:`close`, which then raise it as an :class:`OSError` naming the file
-    (:func:`recording_write_error`) and send nothing more to it.
+    The recording file is the viewer's copy of the run, not its data: when the next
+    batch of frames would not fit (a full disk, a file-size limit) the logger closes the
+    file whole, warns once (:attr:`recording_lost`) and sends nothing more to it, and
+    the run goes on. rerun writes the file from a thread of its own, so the logger checks
+    the room itself before each batch (:meth:`_room_for`); a write that fails in
+    rerun's thread all the same is found at the next :meth:`sync` or at :meth:`close`
+    and named by :func:`recording_write_error`.
 
     Args:
         world: the world to watch.
@@ -243,6 +246,9 @@ class RerunLogger:
     #: How long :meth:`sync` and :meth:`close` wait for rerun's writer to reach the file:
     #: bounded only against a hung disk.
     FILE_FLUSH_S = 120.0
+    #: The fewest bytes a robot's frame is taken to need in the file, when the room for
+    #: the next batch is checked (:meth:`_room_for`): about 40 are measured.
+    FRAME_BYTES = 64.0
     #: Frames are sent in batches. A send costs about a millisecond whatever its size
     #: (rerun builds its chunks in Python), so a recording file gets batches of about
     #: ``SEND_POINTS`` robot positions (between ``MIN_BATCH`` and ``MAX_BATCH``
@@ -345,8 +351,12 @@ class RerunLogger:
         self._buffers(world.n)
         self._closed = False
         self.file_error: OSError | None = None
+        #: what stopped the recording file, and at which step (None: nothing)
+        self.recording_lost: str | None = None
         self._file_closed = False
-        self._file_size = self._batch_bytes = 0
+        self._file_size = self._unmeasured = 0
+        self._room_error: OSError | None = None
+        self._frame_bytes = self.FRAME_BYTES
         self.frames = 0
         self.step = self._series_from = world.step_index
 
@@ -354,8 +364,15 @@ class RerunLogger:
 
     def on_start(self, world: World) -> None:
         self.step = self._series_from = world.step_index
+        self._room_for(0)
+        if self._room_error is not None:
+            self._stop_file()
         self._log_static(world)
         self._log_constant_parts(world)
+        if self._regular:  # the room check measures the frames' bytes from here on
+            self._flush_file()
+            if self.file_error is None:
+                self._file_size = os.stat(self.path).st_size
         self._frame(world)
 
     def on_step(self, world: World) -> None:
@@ -393,9 +410,9 @@ class RerunLogger:
         self._flush_file()
 
     def close(self) -> None:
-        """Send what is buffered and close the recording. Never raises for a viewer: a
-        live sink gets at most ``LIVE_FLUSH_S`` seconds; its processes stay up (see
-        :meth:`serve_until_interrupted`). Raises the file's write error, once."""
+        """Send what is buffered and close the recording. Never raises for a viewer nor
+        for the file: a live sink gets at most ``LIVE_FLUSH_S`` seconds; its processes
+        stay up (see :meth:`serve_until_interrupted`)."""
         if self._closed:
             return
         self._closed = True
@@ -405,17 +422,17 @@ class RerunLogger:
             self._flush_live()
         if self.path is not None and self.file_error is None:
             self._flush_file()
-            self._close_file()
-            if self._regular and not _has_footer(self.path):
-                problem = _verify(self.path)
-                if problem is not None:  # rerun's writer could not add the footer
-                    self.file_error = recording_write_error(self.path, problem, 0.0)
-                    raise self.file_error
+            if self.file_error is None:
+                self._close_file()
+                if self._regular and not _has_footer(self.path):
+                    problem = _verify(self.path)
+                    if problem is not None:  # rerun's writer could not add the footer
+                        self._lose_file(recording_write_error(self.path, problem, 0.0))
         elif self.path is None and self.live is not None:
             self._flush_live()
 
     def _flush_file(self) -> None:
-        """Wait until the recording file holds everything sent; raise its write error."""
+        """Wait until the recording file holds everything sent."""
         if self.path is None or self.file_error is not None:
             return
         try:
@@ -424,42 +441,61 @@ class RerunLogger:
             err = recording_write_error(self.path, exc, self.FILE_FLUSH_S)
             self._lose_file(err, stuck=_timed_out(exc))
 
-    def _check_room(self) -> None:
-        """Stop recording, with a whole file, before rerun's writer meets a full disk or
-        a file-size limit: the next batch of frames, and the footer that closes the file,
-        must fit. (A write that fails in rerun's thread cuts the file without its footer,
-        and can leave that thread's flush waiting for good, so that the stream can
-        neither flush nor close, nor the process exit.) The room asked for is twice the
-        most the file has grown from one batch to the next, a sixteenth of its size for
-        the footer (about 2 % of it) and 256 kB."""
+    def _room_for(self, frames: int) -> int:
+        """How many of the next ``frames`` the recording file has room for; when not
+        all of them (or, for none, no room at all), the file is closed whole after them.
+
+        rerun writes the file from a thread of its own, and a write that fails there
+        cuts the file without its footer and can leave that thread's flush waiting for
+        good, so that the stream can neither flush nor close, nor the process exit: the
+        logger stops first, while the frames and the footer still fit. A frame is taken
+        to need one and a half times a robot's bytes a frame in the last large batch (at
+        least :attr:`FRAME_BYTES`) for every robot; the footer a sixteenth of the file
+        (about 2 % of it is measured); and 256 kB are kept spare."""
         if not self._regular or self.file_error is not None:
-            return
+            return frames
         size = os.stat(self.path).st_size
-        self._batch_bytes = max(self._batch_bytes, size - self._file_size)
-        self._file_size = size
-        need = 2 * self._batch_bytes + size // 16 + (256 << 10)
+        if self._unmeasured >= 1000:  # small batches are mostly their chunks' headers
+            grown = (size - self._file_size) / self._unmeasured
+            self._frame_bytes = max(self.FRAME_BYTES, grown)
+        n = self._pos.shape[1]
+        per = 1.5 * n * self._frame_bytes
+        keep = size // 16 + (256 << 10)
         limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
         disk = os.statvfs(self.path.parent)
         free = disk.f_bavail * disk.f_frsize
-        if limit != resource.RLIM_INFINITY and size + need > limit:
+        to_limit = limit - size - keep if limit != resource.RLIM_INFINITY else math.inf
+        spare = min(to_limit, free - keep)
+        if spare >= frames * per and spare >= 0:
+            self._file_size, self._unmeasured = size, frames * n
+            return frames
+        if to_limit <= free - keep:
             why = f"File too large (the next frames would pass the size limit, {limit:,} bytes)"
             err = OSError(errno.EFBIG, why, str(self.path))
-        elif free < need:
-            mb = f"{need / 1e6:.1f} MB needed, {free / 1e6:.1f} MB free"
-            err = OSError(errno.ENOSPC, f"No space left on device ({mb})", str(self.path))
         else:
-            return
+            mb = f"{(frames * per + keep) / 1e6:.1f} MB needed, {free / 1e6:.1f} MB free"
+            err = OSError(errno.ENOSPC, f"No space left on device ({mb})", str(self.path))
+        self._room_error = err
+        return max(0, min(frames, int(spare // per))) if spare > 0 else 0
+
+    def _stop_file(self) -> None:
+        """Close the file whole after the frames :meth:`_room_for` had room for."""
+        err = self._room_error
         self._flush_file()
-        self._close_file()
-        self._lose_file(err)
+        if self.file_error is None:
+            self._close_file()
+            if not _has_footer(self.path):  # the footer did not fit after all
+                err = recording_write_error(self.path, "no footer", 0.0)
+            self._lose_file(err)
 
     def _lose_file(self, err: OSError, stuck: bool = False) -> None:
-        """Send nothing more to the file, and raise ``err``. ``stuck``: a flush timed
-        out, so rerun's writer is stuck and closing its stream would wait for good.
-        rerun closes every stream at exit, and every stream nothing refers to any more:
-        this one is kept alive to the end of the process, and rerun's exit handler is not
+        """Send nothing more to the file, and warn once. ``stuck``: a flush timed out,
+        so rerun's writer is stuck and closing its stream would wait for good. rerun
+        closes every stream at exit, and every stream nothing refers to any more: this
+        one is kept alive to the end of the process, and rerun's exit handler is not
         run."""
         self.file_error = err
+        self.recording_lost = f"{err}; it stopped at step {self.step}"
         self._streams = [r for r in self._streams if r is not self.rec]
         self._to_file = _Tee(list)
         if stuck:
@@ -469,7 +505,10 @@ class RerunLogger:
             atexit.unregister(getattr(rr, "rerun_shutdown", lambda: None))
         else:
             self._close_file()
-        raise err
+        _warn(
+            f"{err}; the recording stops at step {self.step} (the frames before it are in "
+            "the file) and the run goes on"
+        )
 
     def _close_file(self) -> None:
         """Close the recording stream (rerun then writes the file's footer)."""
@@ -806,8 +845,11 @@ class RerunLogger:
         if self.live is not None:
             self._check_live()
         if self.path is not None and self.file_error is None:
-            self._check_room()
-            self._send_frames(self._to_file, slice(0, k), b["transfers"])
+            fit = self._room_for(k)
+            if fit:
+                self._send_frames(self._to_file, slice(0, fit), b["transfers"][:fit])
+            if fit < k:
+                self._stop_file()
         for v in b.values():
             v.clear()
         self._k = 0

@@ -38,7 +38,8 @@ def verify_recording(path: Path) -> str | None:
     if r.returncode == 0:
         return None
     lines = [x.strip() for x in (r.stderr + r.stdout).splitlines() if x.strip()]
-    return next((x for x in lines if "rrd" in x.lower() or "footer" in x.lower()), "invalid")
+    found = next((x for x in lines if "rrd" in x.lower() or "footer" in x.lower()), "invalid")
+    return found.split('": ', 1)[1] if found.startswith('"') and '": ' in found else found
 
 
 def repair_recording(path: Path) -> str | None:
