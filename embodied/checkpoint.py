@@ -184,5 +184,6 @@ def load_checkpoint(
     raise CheckpointError(
         folder / "checkpoint.pkl",
         "a run folder with a checkpoint (this one has none: its run stopped before its "
-        f"first checkpoint; start it again with --out {folder} --force)",
+        f"first checkpoint; start it again with --out {folder} --force and the options "
+        'it had, which config.json\'s "command" lists)',
     )

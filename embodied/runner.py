@@ -247,8 +247,8 @@ def _run_locked(
         from viz.logger import RerunLogger  # the core never imports rerun
 
         rrd = None if no_rrd else (opts.rrd or folder / "recording.rrd")
-        if rrd is not None and payload is not None:
-            rrd = _next_part(Path(rrd))
+        if rrd is not None and payload is not None and Path(rrd).exists():
+            rrd = _next_part(Path(rrd))  # a resume's own part, beside the run's
         try:  # starts the viewer or web server first: it may be missing (exit 2)
             logger = RerunLogger(
                 world,

@@ -521,6 +521,14 @@ def test_a_resumed_run_records_only_if_its_run_did(tmp_path, reference):
     assert _files(out) == _files(reference[600])
 
 
+def test_a_resume_asked_to_record_writes_the_file_it_names(tmp_path):
+    out = _stopped(tmp_path)  # a run made with no recording
+    rrd = tmp_path / "later.rrd"
+    r = _run([*EMBODIED, "run", "phototaxis", "--resume", str(out), "--quiet", "--rrd", str(rrd)])
+    assert r.returncode == 0, r.stderr
+    assert rrd.is_file() and not list(tmp_path.glob("later.part*.rrd"))  # no part 2 of nothing
+
+
 # ----------------------------------------------------------------------------- recordings
 
 
