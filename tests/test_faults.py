@@ -589,6 +589,9 @@ def test_a_recording_that_would_not_fit_stops_whole_and_the_run_goes_on(tmp_path
     assert verify_recording(out / "recording.rrd") is None  # closed, with its footer
     steps = _frame_steps(out / "recording.rrd")
     assert steps == set(range(0, max(steps) + 1, 5)) and 500 < max(steps) < 3000
+    assert f"its last frame sent is step {max(steps):,})" in err, err
+    series = _frame_steps(out / "recording.rrd", "/metrics/performance/mean")
+    assert series and max(series) <= max(steps) + 50  # the series up to where it stopped
 
 
 # the child's rerun writer meets the limit itself: the logger's room check is off, and a
@@ -675,17 +678,24 @@ def test_rrd_refuses_an_existing_file_a_pipe_or_a_device_before_work(tmp_path):
         assert r.returncode == 2 and r.stderr.startswith("error: --rrd"), r.stderr
         assert allowed in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert not out.exists()
+    proc = tmp_path / "proc.rrd"  # a regular file to stat, that rerun cannot write
+    proc.symlink_to("/proc/self/status")
+    if Path("/proc/self/status").is_file():
+        r = _run(_cli(tmp_path / "run-proc", 100, "--rrd", str(proc), "--force"))
+        assert r.returncode == 2 and r.stderr.startswith("error: --rrd"), r.stderr
+        assert "a file rerun can write" in r.stderr and "Traceback" not in r.stderr
+        assert not (tmp_path / "run-proc").exists()
     assert taken.read_bytes() == b"another run's recording"
     r = _run(_cli(tmp_path / "forced", 100, "--rrd", str(taken), "--force"))
     assert r.returncode == 0, r.stderr
 
 
-def _frame_steps(path: Path) -> set[int]:
+def _frame_steps(path: Path, entity: str = "/arena/robots") -> set[int]:
     import rerun as rr
 
     steps: set[int] = set()
     for ch in rr.chunk.RrdReader(str(path)).stream().to_chunks():
-        if str(ch.entity_path) == "/arena/robots":
+        if str(ch.entity_path) == entity:
             steps |= {s for s in ch.to_record_batch().to_pydict().get("step", []) if s is not None}
     return steps
 

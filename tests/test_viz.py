@@ -527,8 +527,9 @@ def test_a_disk_without_room_for_the_next_frames_stops_the_recording_whole(
     assert err is not None and err.errno == 28 and err.filename == str(path)
     assert "No space left on device" in str(err) and "MB free" in str(err)
     warned = capfd.readouterr().err
-    assert warned.count("\n") == 1 and "the recording stops at step 55" in warned, warned
-    assert logger.recording_lost.endswith("it stopped at step 55")
+    assert warned.count("\n") == 1 and "the recording stops at step 55 " in warned, warned
+    assert "(its last frame sent is step 35)" in warned, warned
+    assert logger.recording_lost.endswith("its last frame sent is step 35")
     assert verify_recording(path) is None  # closed, with its footer
     size = path.stat().st_size
     for _ in range(40):

@@ -42,6 +42,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from embodied.arena import Box, ChargingStation, Circle, Cylinder, Polygon, PoweredFloor, Rect, Wall
+from embodied.config import ConfigError
 from embodied.metrics import population_metrics
 from embodied.world import World
 from viz.procs import (
@@ -310,7 +311,12 @@ class RerunLogger:
         p = self.path
         self._regular = p is not None and (p.is_file() or not p.exists())
         if self.path is not None:
-            self.rec.set_sinks(rr.FileSink(str(self.path)))
+            try:
+                self.rec.set_sinks(rr.FileSink(str(self.path)))
+            except RuntimeError as exc:  # rerun could not create the file or write to it
+                self.stop_server()
+                why = f"a file rerun can write ({exc})"
+                raise ConfigError("--rrd", str(self.path), why) from None
             if live_urls:
                 self.live = rr.RecordingStream(app, recording_id=recording_id)
                 self.live.set_sinks(*(rr.GrpcSink(u) for u in live_urls))
@@ -356,6 +362,7 @@ class RerunLogger:
         self._file_closed = False
         self._file_size = self._unmeasured = 0
         self._room_error: OSError | None = None
+        self._file_last: int | None = None  # the step of the last frame sent to the file
         self._frame_bytes = self.FRAME_BYTES
         self.frames = 0
         self.step = self._series_from = world.step_index
@@ -481,6 +488,7 @@ class RerunLogger:
     def _stop_file(self) -> None:
         """Close the file whole after the frames :meth:`_room_for` had room for."""
         err = self._room_error
+        self._flush_series()  # the series points gathered so far belong in it too
         self._flush_file()
         if self.file_error is None:
             self._close_file()
@@ -495,7 +503,8 @@ class RerunLogger:
         one is kept alive to the end of the process, and rerun's exit handler is not
         run."""
         self.file_error = err
-        self.recording_lost = f"{err}; it stopped at step {self.step}"
+        last = "none" if self._file_last is None else f"step {self._file_last:,}"
+        self.recording_lost = f"{err}; its last frame sent is {last}"
         self._streams = [r for r in self._streams if r is not self.rec]
         self._to_file = _Tee(list)
         if stuck:
@@ -506,8 +515,8 @@ class RerunLogger:
         else:
             self._close_file()
         _warn(
-            f"{err}; the recording stops at step {self.step} (the frames before it are in "
-            "the file) and the run goes on"
+            f"{err}; the recording stops at step {self.step:,} (its last frame sent is "
+            f"{last}) and the run goes on"
         )
 
     def _close_file(self) -> None:
@@ -848,6 +857,7 @@ class RerunLogger:
             fit = self._room_for(k)
             if fit:
                 self._send_frames(self._to_file, slice(0, fit), b["transfers"][:fit])
+                self._file_last = int(self._steps[fit - 1])
             if fit < k:
                 self._stop_file()
         for v in b.values():
