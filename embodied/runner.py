@@ -314,7 +314,7 @@ def _run_locked(
         "compile_before_run_s": round(compiled0, 3),
         "setup_s": round(t0 - t_setup, 3),
     }
-    if getattr(logger, "recording_lost", None):  # the file stopped; the run went on
+    if logger is not None and logger.recording_lost:  # the file stopped; the run went on
         extra["recording_error"] = logger.recording_lost
     summary = _write_summary(recorder, world, status, wall, error, extra)
     if summary["status"] != status:  # the summary could not be written
@@ -613,7 +613,7 @@ def _report(
         lines.append(f"  ({more} more external_* column{'s' if more > 1 else ''} in metrics.csv)")
     lines.append(f"  run folder: {folder.path}")
     if logger is not None and logger.path is not None:
-        lost = getattr(logger, "recording_lost", None)
+        lost = logger.recording_lost
         lines.append(f"  recording:  {logger.path}" + (f" (incomplete: {lost})" if lost else ""))
         default = logger.path.parent == folder.path and logger.path.name.startswith("recording.")
         lines.append(f"  open it:    embodied view {folder.path if default else logger.path}")

@@ -55,6 +55,7 @@ from viz.procs import (
     stop_signals,
     viewer_ready,
 )
+from viz.repair import verify_recording
 
 __all__ = [
     "SERIES",
@@ -65,9 +66,6 @@ __all__ = [
     "serve_web",
     "spawn_viewer",
 ]
-
-#: recording streams whose file writer is stuck (:meth:`RerunLogger._lose_file`)
-_STUCK: list[rr.RecordingStream] = []
 
 SERIES = {
     "performance/mean": "mean_performance",
@@ -432,7 +430,7 @@ class RerunLogger:
             if self.file_error is None:
                 self._close_file()
                 if self._regular and not _has_footer(self.path):
-                    problem = _verify(self.path)
+                    problem = verify_recording(self.path)
                     if problem is not None:  # rerun's writer could not add the footer
                         self._lose_file(recording_write_error(self.path, problem, 0.0))
         elif self.path is None and self.live is not None:
@@ -509,8 +507,7 @@ class RerunLogger:
         self._to_file = _Tee(list)
         if stuck:
             self._file_closed = True
-            _STUCK.append(self.rec)
-            ctypes.pythonapi.Py_IncRef(ctypes.py_object(self.rec))
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(self.rec))  # never freed
             atexit.unregister(getattr(rr, "rerun_shutdown", lambda: None))
         else:
             self._close_file()
@@ -1137,12 +1134,6 @@ def _has_footer(path: Path) -> bool:
             return f.read(12)[:8] == b"RRF2FOOT"
     except OSError:
         return False
-
-
-def _verify(path: Path) -> str | None:
-    from viz.repair import verify_recording
-
-    return verify_recording(path)
 
 
 def _warn(msg: str) -> None:
