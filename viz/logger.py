@@ -466,10 +466,8 @@ class RerunLogger:
         n = self._pos.shape[1]
         per = 1.5 * n * self._frame_bytes
         keep = size // 16 + (256 << 10)
-        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
-        disk = os.statvfs(self.path.parent)
-        free = disk.f_bavail * disk.f_frsize
-        to_limit = limit - size - keep if limit != resource.RLIM_INFINITY else math.inf
+        limit, free = _limit_and_free(self.path)
+        to_limit = limit - size - keep
         spare = min(to_limit, free - keep)
         if spare >= frames * per and spare >= 0:
             self._file_size, self._unmeasured = size, frames * n
@@ -1106,11 +1104,10 @@ def recording_write_error(path: Path, exc: BaseException | str, waited: float) -
             os.ftruncate(fd, size)
         finally:
             os.close(fd)
-        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
-        if limit != resource.RLIM_INFINITY and size + (1 << 20) > limit:
+        limit, free = _limit_and_free(path)
+        if size + (1 << 20) > limit:
             return OSError(errno.EFBIG, os.strerror(errno.EFBIG), str(path))
-        disk = os.statvfs(path.parent)
-        if disk.f_bavail * disk.f_frsize < (1 << 20):
+        if free < (1 << 20):
             return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
     except OSError as err:
         return OSError(err.errno, err.strerror, str(path))
@@ -1120,6 +1117,13 @@ def recording_write_error(path: Path, exc: BaseException | str, waited: float) -
         why = f"rerun's writer did not finish within {waited:.0f} s"
         return OSError(errno.ETIMEDOUT, why, str(path))
     return OSError(errno.EIO, f"rerun could not write the recording ({exc})", str(path))
+
+
+def _limit_and_free(path: Path) -> tuple[float, int]:
+    """The process's file-size limit (``inf``: none) and the bytes free for ``path``."""
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    disk = os.statvfs(path.parent)
+    return (math.inf if limit == resource.RLIM_INFINITY else limit), disk.f_bavail * disk.f_frsize
 
 
 def _timed_out(exc: BaseException | str) -> bool:
