@@ -265,6 +265,7 @@ def _run_locked(
             raise
         observers.append(logger)
     recorder.meta["recording"] = str(logger.path) if logger and logger.path else None
+    lost = _Lost(folder, payload, logger)
     for obs in observers:
         world.attach(obs)
     status, error, code = "completed", None, 0
@@ -275,7 +276,7 @@ def _run_locked(
         for obs in observers:
             obs.on_start(world)
         if payload is None:  # resumable from the first step on
-            saved = _checkpoint(world, recorder, folder, sync, ident, logger)
+            saved = _checkpoint(world, recorder, folder, sync, ident, lost, logger)
         first = world.step_index + 1
         while world.step_index < steps and stop.signum is None:
             world.step()
@@ -285,7 +286,7 @@ def _run_locked(
             if t % cfg.run.resync_every == 0:
                 sync = _resync(world)
             if every and t % every == 0 and t < steps:
-                saved = _checkpoint(world, recorder, folder, sync, ident, logger)
+                saved = _checkpoint(world, recorder, folder, sync, ident, lost, logger)
     except Exception as exc:  # a crash: keep files readable, record what happened
         status, error, code = "failed", _error_text(exc), 1
     wall = time.perf_counter() - t0
@@ -298,7 +299,7 @@ def _run_locked(
         try:
             for obs in observers:
                 obs.on_end(world)
-            _checkpoint(world, recorder, folder, sync, ident)
+            _checkpoint(world, recorder, folder, sync, ident, lost)
         except Exception as exc:
             status, error, code = "failed", _error_text(exc), 1
     if status == "failed":
@@ -316,6 +317,8 @@ def _run_locked(
     }
     if logger is not None and logger.recording_lost:  # the file stopped; the run went on
         extra["recording_error"] = logger.recording_lost
+    if lost.all():
+        extra["recordings_incomplete"] = lost.all()
     summary = _write_summary(recorder, world, status, wall, error, extra)
     if summary["status"] != status:  # the summary could not be written
         status, code = summary["status"], 1
@@ -327,7 +330,7 @@ def _run_locked(
     for obs in observers:
         world.detach(obs)
     with contextlib.suppress(OSError):  # a closed stdout must not turn into a traceback
-        _report(opts, scenario, world, folder, summary, logger, status, saved)
+        _report(opts, scenario, world, folder, summary, logger, status, saved, lost)
     return RunResult(code, folder.path, summary), logger
 
 
@@ -483,12 +486,38 @@ def _resync(world: World) -> _Sync:
     return _Sync(data, world.step_index)
 
 
+class _Lost:
+    """The run's recordings that stopped before their session ended, with why, over all
+    its sessions: a checkpoint carries them (``recordings_incomplete``), so a resume knows
+    the frames an earlier part lacks up to the step it continues from (a part that
+    stopped after that step is covered by the resume's own part, which starts there).
+    Keys are file names for recordings in the run folder, paths for others."""
+
+    def __init__(self, folder: RunFolder, payload: dict[str, Any] | None, logger: Any) -> None:
+        self.earlier: dict[str, str] = dict((payload or {}).get("recordings_incomplete", {}))
+        self.folder, self.logger = folder, logger
+
+    def key(self, path: Path) -> str:
+        return path.name if path.parent.resolve() == self.folder.path.resolve() else str(path)
+
+    def path(self, key: str) -> Path:
+        return self.folder.path / key if "/" not in key else Path(key)
+
+    def all(self) -> dict[str, str]:
+        """Every incomplete recording of the run so far, the earliest first."""
+        out = dict(self.earlier)
+        if self.logger is not None and self.logger.recording_lost and self.logger.path:
+            out[self.key(Path(self.logger.path))] = self.logger.recording_lost
+        return out
+
+
 def _checkpoint(
     world: World,
     recorder: Recorder,
     folder: RunFolder,
     sync: _Sync,
     ident: dict[str, Any],
+    lost: _Lost,
     logger: Any = None,
 ) -> int:
     """Write a checkpoint of this step (the data files and the recording first); its step."""
@@ -496,6 +525,7 @@ def _checkpoint(
     if logger is not None:  # and the recording holds every frame up to it
         logger.sync()
     payload = {
+        "recordings_incomplete": lost.all(),
         "scenario": ident["scenario"],
         "identity": ident,
         "sync_state": sync.data,
@@ -573,6 +603,7 @@ def _report(
     logger: Any,
     status: str,
     saved: int | None = None,
+    lost: _Lost | None = None,
 ) -> None:
     if opts.quiet:
         if status == "failed":
@@ -613,8 +644,11 @@ def _report(
         lines.append(f"  ({more} more external_* column{'s' if more > 1 else ''} in metrics.csv)")
     lines.append(f"  run folder: {folder.path}")
     if logger is not None and logger.path is not None:
-        lost = logger.recording_lost
-        lines.append(f"  recording:  {logger.path}" + (f" (incomplete: {lost})" if lost else ""))
+        why = logger.recording_lost
+        lines.append(f"  recording:  {logger.path}" + (f" (incomplete: {why})" if why else ""))
+    for key, why in (lost.earlier if lost else {}).items():  # an earlier session's part
+        lines.append(f"  earlier:    {lost.path(key)} (incomplete: {why})")
+    if logger is not None and logger.path is not None:
         default = logger.path.parent == folder.path and logger.path.name.startswith("recording.")
         lines.append(f"  open it:    embodied view {folder.path if default else logger.path}")
     if logger is not None and logger.viewer_lost:

@@ -594,6 +594,26 @@ def test_a_recording_that_would_not_fit_stops_whole_and_the_run_goes_on(tmp_path
     assert series and max(series) <= max(steps) + 50  # the series up to where it stopped
 
 
+def test_a_resumed_run_keeps_saying_which_earlier_recording_stopped_short(tmp_path):
+    """The summary and the report of every later session name the earlier part that
+    stopped (the frames it lacks are not in any part), not only the session's own."""
+    pytest.importorskip("rerun")
+    out, few = tmp_path / "run", {"record.receptions": "accepted"}
+    assert _run(_cli(out, 2000, **few), preexec_fn=_limited(600_000)).returncode == 0
+    why = _summary(out)["recording_error"]
+    assert why.endswith(f"its last frame sent is step {max(_frame_steps(out / 'recording.rrd')):,}")
+    for steps, part in ((3000, 2), (3500, 3)):
+        r = _run([*EMBODIED, "run", "phototaxis", "--resume", str(out), "--steps", str(steps)])
+        assert r.returncode == 0, r.stderr
+        assert "warning" not in r.stderr, r.stderr
+        s = _summary(out)
+        assert s["status"] == "completed" and s["steps"] == steps
+        assert s["recording"] == str(out / f"recording.part{part}.rrd")
+        assert "recording_error" not in s  # this session's part is whole
+        assert s["recordings_incomplete"] == {"recording.rrd": why}
+        assert f"  earlier:    {out / 'recording.rrd'} (incomplete: {why})\n" in r.stdout
+
+
 # the child's rerun writer meets the limit itself: the logger's room check is off, and a
 # flush waits 5 s (rerun's writer can stop with a flush queued behind the failed write,
 # which then never returns: about one run in three here)
