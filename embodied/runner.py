@@ -363,7 +363,9 @@ def _check_rrd(path: Path, replace: bool = False) -> None:
     checked before any work. A pipe or a device would block or swallow the recording."""
     parent = path.parent if str(path.parent) else Path(".")
     real = path.resolve()
-    if path.is_dir() or not parent.is_dir() or not os.access(parent, os.W_OK):
+    if path.is_dir():
+        raise ConfigError("--rrd", str(path), "a file name, not a folder's")
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
         raise ConfigError("--rrd", str(path), "a file in an existing, writable folder")
     if real.exists() and not real.is_file():
         raise ConfigError("--rrd", str(path), "a regular file (not a pipe or a device)")

@@ -724,7 +724,12 @@ def test_bad_recording_path_or_shorter_steps_are_refused_before_work(tmp_path):
     out = tmp_path / "new"
     r = _run(_cli(out, 600, "--rrd", str(tmp_path / "missing" / "x.rrd")))
     assert r.returncode == 2 and r.stderr.startswith("error: --rrd")
+    assert r.stderr.rstrip().endswith(": a file in an existing, writable folder")
     assert not out.exists()  # nothing left behind, not even the lock
+    (tmp_path / "folder.rrd").mkdir()
+    r = _run(_cli(out, 600, "--rrd", str(tmp_path / "folder.rrd")))
+    assert r.stderr == f"error: --rrd = '{tmp_path / 'folder.rrd'}': a file name, not a folder's\n"
+    assert r.returncode == 2 and not out.exists()
     stopped = _stopped(tmp_path)
     before = _contents(stopped)
     r = _resume(stopped, 300)
