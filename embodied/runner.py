@@ -218,7 +218,7 @@ def _run_locked(
         _check_rrd(Path(opts.rrd), replace=opts.force or opts.resume)
     chosen = _choose_checkpoint(recorder, scenario, cfg, folder, doc) if opts.resume else None
     if opts.resume and chosen is None:
-        return _nothing_to_do(opts, scenario, folder), None
+        return _nothing_to_do(opts, scenario, folder, doc), None
     world = scenario.world(cfg)
     payload, sync = None, _Sync(None, 0)
     if chosen is not None:
@@ -429,8 +429,14 @@ def _status(folder: RunFolder) -> str | None:
         return None
 
 
-def _nothing_to_do(opts: RunOptions, scenario: Scenario, folder: RunFolder) -> RunResult:
+def _nothing_to_do(
+    opts: RunOptions, scenario: Scenario, folder: RunFolder, doc: dict[str, Any]
+) -> RunResult:
+    """The resume of a completed run: no step, but a recording whose footer rerun's
+    writer could not add gets it back (there is no later session to do it)."""
     summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    if _recorded(doc, folder):
+        _repair_recordings(doc, folder)
     _say(
         opts,
         f"{scenario.name}: nothing to do, the run in {folder.path} completed all its "

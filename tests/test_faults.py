@@ -632,7 +632,10 @@ UNCHECKED = textwrap.dedent(
 
 
 def test_a_recording_write_that_fails_in_rerun_is_one_warning_line(tmp_path):
+    """The file is left without its footer; the resume of the completed run gives it back."""
     pytest.importorskip("rerun")
+    from viz.repair import verify_recording
+
     for k in range(2):
         out = tmp_path / f"run{k}"
         cmd = [sys.executable, "-c", UNCHECKED, *_cli(out, 800)[3:]]
@@ -641,7 +644,14 @@ def test_a_recording_write_that_fails_in_rerun_is_one_warning_line(tmp_path):
         err = r.stderr.strip()
         assert len(err.splitlines()) == 1, err
         assert err.startswith(f"warning: [Errno 27] File too large: '{out / 'recording.rrd'}'")
+        assert "; the file has no footer, which a resume of the run gives back)" in err, err
         assert _summary(out)["status"] == "completed"
+        assert verify_recording(out / "recording.rrd") is not None
+    r = _run([*EMBODIED, "run", "phototaxis", "--resume", str(out)])  # a completed run
+    assert r.returncode == 0 and "nothing to do" in r.stdout, r.stderr
+    why = "Missing RRD footer / no RRD manifests (cut short by its run)"
+    assert r.stderr == f"warning: recording.rrd: {why}; rewritten with its footer\n"
+    assert verify_recording(out / "recording.rrd") is None
 
 
 def test_a_recording_writer_that_stops_is_left_and_the_process_exits(tmp_path):

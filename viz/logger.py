@@ -509,9 +509,12 @@ class RerunLogger:
             atexit.unregister(getattr(rr, "rerun_shutdown", lambda: None))
         else:
             self._close_file()
+        whole = not self._regular or (not stuck and _has_footer(self.path))
         _warn(
             f"{err}; the recording stops at step {self.step:,} (its last frame sent is "
-            f"{last}) and the run goes on"
+            f"{last}"
+            + ("" if whole else "; the file has no footer, which a resume of the run gives back")
+            + ") and the run goes on"
         )
 
     def _close_file(self) -> None:
