@@ -26,6 +26,7 @@ from __future__ import annotations
 import importlib
 import math
 import pkgutil
+import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -37,6 +38,28 @@ from embodied.arena import Arena
 from embodied.config import Config, ConfigError, build_config, ignored, load_toml
 from embodied.performance import Percepts
 from embodied.world import InputGroup, Process, World, check_inputs
+
+
+def _check_package() -> None:
+    """Refuse, in one sentence, an ``embodied`` that is a folder and not this package.
+
+    Started in the folder that holds a clone of the repository (itself named
+    ``embodied``, with no ``__init__.py``), Python takes that folder for a namespace
+    package ahead of an editable install (setuptools' finder comes after it), so nothing
+    of ``embodied/__init__.py`` exists and a scenario's ``from embodied import Arena``
+    fails with "cannot import name 'Arena' from 'embodied' (unknown location)"."""
+    pkg = sys.modules.get("embodied")
+    if pkg is not None and getattr(pkg, "__file__", None) is None:
+        where = ", ".join(getattr(pkg, "__path__", [])) or "a folder"
+        raise ImportError(
+            f"Python took {where} for the embodied package: a folder named embodied "
+            "without __init__.py (a clone of the repository?) in the folder Python "
+            "started in hides the installed package there; start Python in another "
+            "folder (the clone itself works)"
+        )
+
+
+_check_package()
 
 __all__ = ["Evaluator", "Scenario", "get_scenario", "registry", "scale_for"]
 

@@ -590,8 +590,13 @@ def test_a_recording_that_would_not_fit_stops_whole_and_the_run_goes_on(tmp_path
     steps = _frame_steps(out / "recording.rrd")
     assert steps == set(range(0, max(steps) + 1, 5)) and 500 < max(steps) < 3000
     assert f"its last frame sent is step {max(steps):,})" in err, err
+    stop = int(err.split("the recording stops at step ")[1].split(" ")[0].replace(",", ""))
     series = _frame_steps(out / "recording.rrd", "/metrics/performance/mean")
-    assert series and max(series) <= max(steps) + 50  # the series up to where it stopped
+    assert series == set(range(50, stop + 1, 50))  # the series up to where it stopped
+    # the room near the limit is used (the frames go in smaller and smaller parts, each
+    # measured on the file): the file fills more than what the limit leaves past the
+    # spare the room check keeps (a sixteenth for the footer, and 256 kB)
+    assert (out / "recording.rrd").stat().st_size > 0.8 * (600_000 - (256 << 10)) / (1 + 1 / 16)
 
 
 def test_a_resumed_run_keeps_saying_which_earlier_recording_stopped_short(tmp_path):

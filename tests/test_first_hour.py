@@ -583,3 +583,29 @@ def test_viewer_without_a_display_is_refused_before_anything_compiles(tmp_path):
         "or unusable): use --serve for the web viewer instead"
     ], r.stderr
     assert not out.exists() and not any((tmp_path / "cache").rglob("*.nbi"))
+
+
+def test_a_folder_named_embodied_where_python_starts_is_named_not_obscure(tmp_path):
+    """From the folder that holds a clone (itself named embodied, without __init__.py),
+    Python takes the clone for the package ahead of an editable install; the README's
+    library snippet then failed with "cannot import name 'Arena' from 'embodied'
+    (unknown location)". A regular install is found past it and works."""
+    (tmp_path / "embodied").mkdir()
+    code = "from embodied.scenario import get_scenario; print(get_scenario('phototaxis').name)"
+    r = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    import site
+
+    dirs = [Path(d) for d in site.getsitepackages()]
+    editable = any(list(d.glob("__editable__*embodied*")) for d in dirs)
+    if not editable:  # a regular install is found past the folder
+        assert r.returncode == 0 and r.stdout == "phototaxis\n", r.stderr
+        return
+    assert r.returncode == 1
+    assert r.stderr.strip().splitlines()[-1] == (
+        f"ImportError: Python took {tmp_path / 'embodied'} for the embodied package: a "
+        "folder named embodied without __init__.py (a clone of the repository?) in the "
+        "folder Python started in hides the installed package there; start Python in "
+        "another folder (the clone itself works)"
+    ), r.stderr

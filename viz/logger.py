@@ -448,7 +448,8 @@ class RerunLogger:
 
     def _room_for(self, frames: int) -> int:
         """How many of the next ``frames`` the recording file has room for; when not
-        all of them (or, for none, no room at all), the file is closed whole after them.
+        all of them, :attr:`_room_error` says why (:meth:`_flush_frames` sends those
+        that fit and asks again, and closes the file whole when none does).
 
         rerun writes the file from a thread of its own, and a write that fails there
         cuts the file without its footer and can leave that thread's flush waiting for
@@ -469,9 +470,10 @@ class RerunLogger:
         limit, free = _limit_and_free(self.path)
         to_limit = limit - size - keep
         spare = min(to_limit, free - keep)
-        if spare >= frames * per and spare >= 0:
-            self._file_size, self._unmeasured = size, frames * n
-            return frames
+        fit = min(frames, int(spare // per)) if spare > 0 else 0
+        self._file_size, self._unmeasured = size, fit * n
+        if fit == frames and spare >= 0:
+            return fit
         if to_limit <= free - keep:
             why = f"File too large (the next frames would pass the size limit, {limit:,} bytes)"
             err = OSError(errno.EFBIG, why, str(self.path))
@@ -479,7 +481,7 @@ class RerunLogger:
             mb = f"{(frames * per + keep) / 1e6:.1f} MB needed, {free / 1e6:.1f} MB free"
             err = OSError(errno.ENOSPC, f"No space left on device ({mb})", str(self.path))
         self._room_error = err
-        return max(0, min(frames, int(spare // per))) if spare > 0 else 0
+        return fit
 
     def _stop_file(self) -> None:
         """Close the file whole after the frames :meth:`_room_for` had room for."""
@@ -851,13 +853,19 @@ class RerunLogger:
             return
         if self.live is not None:
             self._check_live()
-        if self.path is not None and self.file_error is None:
-            fit = self._room_for(k)
-            if fit:
-                self._send_frames(self._to_file, slice(0, fit), b["transfers"][:fit])
-                self._file_last = int(self._steps[fit - 1])
-            if fit < k:
+        sent = 0
+        while self.path is not None and self.file_error is None and sent < k:
+            fit = self._room_for(k - sent)
+            if not fit:
                 self._stop_file()
+                break
+            part = slice(sent, sent + fit)
+            self._send_frames(self._to_file, part, b["transfers"][part])
+            self._file_last = int(self._steps[sent + fit - 1])
+            sent += fit
+            if sent < k:  # near the end of the room: the next part is measured on the
+                self._room_error = None  # file as it is, in smaller and smaller parts
+                self._flush_file()
         for v in b.values():
             v.clear()
         self._k = 0
