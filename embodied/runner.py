@@ -239,6 +239,7 @@ def _run_locked(
     if not opts.quiet:
         observers.append(Progress(steps, scenario.name))
     logger = None
+    lost = _Lost(folder, payload)
     # a resumed run records only if its run did (or --rrd asks): config.json says
     no_rrd = opts.no_rrd or (opts.resume and opts.rrd is None and not _recorded(doc, folder))
     if opts.resume:
@@ -259,13 +260,14 @@ def _run_locked(
                 recording_id=_recording_id(folder, payload),
                 quiet=opts.quiet,
                 viewer_optional=opts.viewer_optional,
+                gaps=lost.gaps(world.step_index),
             )
         except ConfigError:
             folder.discard_if_unused()
             raise
         observers.append(logger)
     recorder.meta["recording"] = str(logger.path) if logger and logger.path else None
-    lost = _Lost(folder, payload, logger)
+    lost.logger = logger
     for obs in observers:
         world.attach(obs)
     status, error, code = "completed", None, 0
@@ -495,15 +497,25 @@ def _resync(world: World) -> _Sync:
 
 
 class _Lost:
-    """The run's recordings that stopped before their session ended, with why, over all
-    its sessions: a checkpoint carries them (``recordings_incomplete``), so a resume knows
-    the frames an earlier part lacks up to the step it continues from (a part that
-    stopped after that step is covered by the resume's own part, which starts there).
-    Keys are file names for recordings in the run folder, paths for others."""
+    """The run's recordings that stopped before their session ended, over all its
+    sessions: for each, ``error`` (why) and ``stopped_at`` (the step it stopped at). A
+    checkpoint carries them (``recordings_incomplete``), so a resume knows the steps an
+    earlier part lacks up to the step it continues from (a part that stopped after that
+    step is covered by the resume's own part, which starts there). Keys are file names
+    for recordings in the run folder, paths for others."""
 
-    def __init__(self, folder: RunFolder, payload: dict[str, Any] | None, logger: Any) -> None:
-        self.earlier: dict[str, str] = dict((payload or {}).get("recordings_incomplete", {}))
-        self.folder, self.logger = folder, logger
+    def __init__(self, folder: RunFolder, payload: dict[str, Any] | None) -> None:
+        self.earlier: dict[str, dict[str, Any]] = {
+            k: v if isinstance(v, dict) else {"error": v, "stopped_at": None}
+            for k, v in (payload or {}).get("recordings_incomplete", {}).items()
+        }
+        self.folder, self.logger = folder, None
+
+    def gaps(self, start: int) -> tuple[int, ...]:
+        """The first step of each gap an earlier part left before ``start``, where the
+        resume's recording breaks the plots' lines."""
+        stops = {e["stopped_at"] for e in self.earlier.values() if e["stopped_at"] is not None}
+        return tuple(sorted(n + 1 for n in stops if n + 1 < start))
 
     def key(self, path: Path) -> str:
         return path.name if path.parent.resolve() == self.folder.path.resolve() else str(path)
@@ -511,11 +523,15 @@ class _Lost:
     def path(self, key: str) -> Path:
         return self.folder.path / key if "/" not in key else Path(key)
 
-    def all(self) -> dict[str, str]:
+    def all(self) -> dict[str, dict[str, Any]]:
         """Every incomplete recording of the run so far, the earliest first."""
         out = dict(self.earlier)
-        if self.logger is not None and self.logger.recording_lost and self.logger.path:
-            out[self.key(Path(self.logger.path))] = self.logger.recording_lost
+        log = self.logger
+        if log is not None and log.recording_lost and log.path:
+            out[self.key(Path(log.path))] = {
+                "error": log.recording_lost,
+                "stopped_at": log.recording_stopped_at,
+            }
         return out
 
 
@@ -654,8 +670,8 @@ def _report(
     if logger is not None and logger.path is not None:
         why = logger.recording_lost
         lines.append(f"  recording:  {logger.path}" + (f" (incomplete: {why})" if why else ""))
-    for key, why in (lost.earlier if lost else {}).items():  # an earlier session's part
-        lines.append(f"  earlier:    {lost.path(key)} (incomplete: {why})")
+    for key, entry in (lost.earlier if lost else {}).items():  # an earlier session's part
+        lines.append(f"  earlier:    {lost.path(key)} (incomplete: {entry['error']})")
     if logger is not None and logger.path is not None:
         default = logger.path.parent == folder.path and logger.path.name.startswith("recording.")
         lines.append(f"  open it:    embodied view {folder.path if default else logger.path}")

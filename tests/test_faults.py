@@ -601,12 +601,19 @@ def test_a_recording_that_would_not_fit_stops_whole_and_the_run_goes_on(tmp_path
 
 def test_a_resumed_run_keeps_saying_which_earlier_recording_stopped_short(tmp_path):
     """The summary and the report of every later session name the earlier part that
-    stopped (the frames it lacks are not in any part), not only the session's own."""
+    stopped (the frames it lacks are not in any part), not only the session's own; and
+    the viewer shows the gap as one: no robots after the part's last frame, and a hole
+    in every plot, where it showed the last frame and drew lines across."""
     pytest.importorskip("rerun")
     out, few = tmp_path / "run", {"record.receptions": "accepted"}
-    assert _run(_cli(out, 2000, **few), preexec_fn=_limited(600_000)).returncode == 0
+    r = _run(_cli(out, 2000, **few), preexec_fn=_limited(600_000))
+    assert r.returncode == 0, r.stderr
+    stop = int(r.stderr.split("the recording stops at step ")[1].split(" ")[0].replace(",", ""))
+    first = out / "recording.rrd"
+    last = max(_frame_steps(first))
     why = _summary(out)["recording_error"]
-    assert why.endswith(f"its last frame sent is step {max(_frame_steps(out / 'recording.rrd')):,}")
+    assert why.endswith(f"its last frame sent is step {last:,}") and stop < 2000
+    assert _clear_steps(first, "/arena") == [last + 1]
     for steps, part in ((3000, 2), (3500, 3)):
         r = _run([*EMBODIED, "run", "phototaxis", "--resume", str(out), "--steps", str(steps)])
         assert r.returncode == 0, r.stderr
@@ -615,8 +622,22 @@ def test_a_resumed_run_keeps_saying_which_earlier_recording_stopped_short(tmp_pa
         assert s["status"] == "completed" and s["steps"] == steps
         assert s["recording"] == str(out / f"recording.part{part}.rrd")
         assert "recording_error" not in s  # this session's part is whole
-        assert s["recordings_incomplete"] == {"recording.rrd": why}
-        assert f"  earlier:    {out / 'recording.rrd'} (incomplete: {why})\n" in r.stdout
+        assert s["recordings_incomplete"] == {"recording.rrd": {"error": why, "stopped_at": stop}}
+        assert f"  earlier:    {first} (incomplete: {why})\n" in r.stdout
+        assert _clear_steps(out / f"recording.part{part}.rrd", "/metrics") == [stop + 1]
+    assert not _clear_steps(out / "recording.part2.rrd", "/arena")
+
+
+def _clear_steps(path: Path, entity: str) -> list[int]:
+    """The steps of the clears logged at ``entity`` in a recording."""
+    import rerun as rr
+
+    steps: list[int] = []
+    for ch in rr.chunk.RrdReader(str(path)).stream().to_chunks():
+        batch = ch.to_record_batch()
+        if str(ch.entity_path) == entity and "Clear:is_recursive" in batch.schema.names:
+            steps += batch.column("step").to_pylist()
+    return steps
 
 
 # the child's rerun writer meets the limit itself: the logger's room check is off, and a

@@ -275,8 +275,10 @@ class RerunLogger:
         serve_port: int = 9876,
         web_port: int = 9090,
         viewer_optional: bool = False,
+        gaps: tuple[int, ...] = (),
     ) -> None:
         self.cfg = world.cfg
+        self.gaps = gaps
         self.every = every or world.cfg.viz.every
         self.record_every = world.cfg.record.every
         self.path = Path(path) if path is not None else None
@@ -357,6 +359,7 @@ class RerunLogger:
         self.file_error: OSError | None = None
         #: what stopped the recording file, and at which step (None: nothing)
         self.recording_lost: str | None = None
+        self.recording_stopped_at: int | None = None
         self._file_closed = False
         self._file_size = self._unmeasured = 0
         self._room_error: OSError | None = None
@@ -374,6 +377,8 @@ class RerunLogger:
             self._stop_file()
         self._log_static(world)
         self._log_constant_parts(world)
+        for step in self.gaps:  # an earlier part stopped short: no line across its gap
+            self._clear("metrics", step, self._out)
         if self._regular:  # the room check measures the frames' bytes from here on
             self._flush_file()
             if self.file_error is None:
@@ -487,12 +492,22 @@ class RerunLogger:
         """Close the file whole after the frames :meth:`_room_for` had room for."""
         err = self._room_error
         self._flush_series()  # the series points gathered so far belong in it too
+        if self._file_last is not None and self.live is not self.rec:
+            self._clear("arena", self._file_last + 1, self._to_file)  # no frame after it
         self._flush_file()
         if self.file_error is None:
             self._close_file()
             if not _has_footer(self.path):  # the footer did not fit after all
                 err = recording_write_error(self.path, "no footer", 0.0)
             self._lose_file(err)
+
+    def _clear(self, path: str, step: int, out: _Tee) -> None:
+        """Empty ``path`` and what is under it from ``step`` on (its static parts stay):
+        the arena then shows no robots where the file has no frames, and a plot breaks
+        its lines there (rerun draws a clear in a series as a hole)."""
+        out.set_time("step", sequence=step)
+        out.set_time("sim_time", duration=step * self.cfg.run.dt)
+        out.log(path, rr.Clear(recursive=True))
 
     def _lose_file(self, err: OSError, stuck: bool = False) -> None:
         """Send nothing more to the file, and warn once. ``stuck``: a flush timed out,
@@ -501,6 +516,7 @@ class RerunLogger:
         one is kept alive to the end of the process, and rerun's exit handler is not
         run."""
         self.file_error = err
+        self.recording_stopped_at = self.step
         last = "none" if self._file_last is None else f"step {self._file_last:,}"
         self.recording_lost = f"{err}; its last frame sent is {last}"
         self._streams = [r for r in self._streams if r is not self.rec]
