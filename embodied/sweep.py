@@ -754,13 +754,14 @@ def read_metrics(folder: Path) -> list[dict[str, float]]:
 
 
 def mean_ci(values: list[float]) -> tuple[float, float, float]:
-    """(mean, lower, upper) of a 95 % t interval; NaNs ignored."""
+    """(mean, lower, upper) of a 95 % t interval; NaNs ignored. One value has no
+    interval (NaN bounds, not a zero-width one that reads as certainty)."""
     v = np.array([x for x in values if x == x], dtype=float)
     if len(v) == 0:
         return (math.nan, math.nan, math.nan)
     m = float(v.mean())
     if len(v) < 2:
-        return (m, m, m)
+        return (m, math.nan, math.nan)
     t = _T975[min(len(v) - 1, len(_T975)) - 1] if len(v) - 1 <= len(_T975) else 1.96
     h = t * float(v.std(ddof=1)) / math.sqrt(len(v))
     return (m, m - h, m + h)
@@ -1066,9 +1067,11 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
             s.get("final:mean_performance:ci_low", math.nan),
             s.get("final:mean_performance:ci_high", math.nan),
         )
+        n = s["completed"]
+        spread = f"[{lo:.3f}, {hi:.3f}] over {n} runs" if n > 1 else "(one run: no interval)"
         print(
             f"  condition {s['condition']} {_label(params)}: final mean performance "
-            f"{m:.3f} [{lo:.3f}, {hi:.3f}] over {s['completed']} runs"
+            f"{m:.3f} {spread}"
         )
     print(f"results: {out / 'results.csv'}, summary: {out / 'summary.csv'}")
     if summary.get("plot_note"):

@@ -113,14 +113,24 @@ def test_summary_averages_only_the_runs_that_completed(tmp_path, capsys):
 
         runs = [read_metrics(out / "runs" / f"c000-r00{k}") for k in (0, 1)]
         assert mean_band(runs, "mean_performance")[3] == 2
-    for f in ("c000-r000", "c000-r001"):
-        done = out / "runs" / f / "summary.json"
+    from embodied.sweep import _print_summary
+
+    def stop(folder: str) -> None:
+        done = out / "runs" / folder / "summary.json"
         done.write_text(json.dumps({**json.loads(done.read_text()), "status": "interrupted"}))
+
+    stop("c000-r001")  # one run left: a mean, and no interval (not one of zero width)
+    (row,) = report(out)["summary"]
+    assert row[key] == pytest.approx(finals[0])
+    assert math.isnan(row[key + ":ci_low"]) and math.isnan(row[key + ":ci_high"])
+    _print_summary(report(out), out)
+    assert f"final mean performance {finals[0]:.3f} (one run: no interval)\n" in (
+        capsys.readouterr().out
+    )
+    stop("c000-r000")
     summary = report(out)
     assert math.isnan(summary["summary"][0][key])
     assert summary["plots"] == []  # no curve of runs that stopped at different steps
-    from embodied.sweep import _print_summary
-
     _print_summary(summary, out)
     assert "condition 0 all runs: no run completed yet" in capsys.readouterr().out
 
