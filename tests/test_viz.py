@@ -544,3 +544,19 @@ def test_a_disk_without_room_for_the_next_frames_stops_the_recording_whole(
         if s is not None
     }
     assert steps == set(range(0, 40, 5))  # the batches sent before the one refused (40 to 55)
+
+
+def test_the_arena_view_names_what_the_robots_colours_mean():
+    """Every colouring the configuration offers has a title; the transfer arrows are
+    named only when drawn."""
+    from embodied.config import VizConfig
+    from viz.logger import ARENA_TITLES, blueprint
+
+    choices = VizConfig.__dataclass_fields__["color_by"].metadata["choices"]
+    assert set(ARENA_TITLES) == set(choices)
+    for mode in choices:
+        for transfers in (True, False):
+            arena = blueprint((0, 0, 1, 1), 5, mode, transfers).root_container.contents[0]
+            assert arena.name.startswith(f"arena: robots by {mode.replace('lineage', 'the')}")
+            assert arena.name.endswith(", pink arrows genes accepted") == transfers
+    assert "purple empty to yellow full" in ARENA_TITLES["battery"]

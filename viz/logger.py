@@ -165,23 +165,33 @@ def _series_view(origin: str, name: str, contents: Any = None, y: Any = None) ->
     )
 
 
+#: The arena view's title by ``viz.color_by``: what a robot's colour says.
+ARENA_TITLES = {
+    "performance": "arena: robots by performance, purple 0 to yellow 1, grey dead",
+    "battery": "arena: robots by battery, purple empty to yellow full, grey dead",
+    "lineage": "arena: robots by the founder most of their genome descends from, grey dead",
+}
+
+
 def blueprint(
-    bounds: tuple[float, float, float, float] | None = None, robots: int | None = None
+    bounds: tuple[float, float, float, float] | None = None,
+    robots: int | None = None,
+    color_by: str = "performance",
+    transfers: bool = True,
 ) -> rrb.Blueprint:
-    """Arena view on the left (framing the arena's bounds), time series on the right, each
-    on an axis that suits it: performance, genes per step (each interval's mean), active
-    robots (0 to ``robots``), mean battery and genetic diversity (each 0 to 1)."""
-    arena_view = rrb.Spatial2DView(origin="arena", name="arena")
+    """Arena view on the left (framing the arena's bounds, its title naming what the
+    robots' colours mean), time series on the right, each on an axis that suits it:
+    performance, genes per step (each interval's mean), active robots (0 to ``robots``),
+    mean battery and genetic diversity (each 0 to 1)."""
+    framed = {}
     if bounds is not None:
         x0, y0, x1, y1 = bounds
         pad = 0.04 * max(x1 - x0, y1 - y0)
-        arena_view = rrb.Spatial2DView(
-            origin="arena",
-            name="arena",
-            visual_bounds=rrb.VisualBounds2D(
-                x_range=[x0 - pad, x1 + pad], y_range=[-y1 - pad, -y0 + pad]
-            ),
+        framed["visual_bounds"] = rrb.VisualBounds2D(
+            x_range=[x0 - pad, x1 + pad], y_range=[-y1 - pad, -y0 + pad]
         )
+    title = ARENA_TITLES[color_by] + (", pink arrows genes accepted" if transfers else "")
+    arena_view = rrb.Spatial2DView(origin="arena", name=title, **framed)
     return rrb.Blueprint(
         rrb.Horizontal(
             arena_view,
@@ -333,7 +343,8 @@ class RerunLogger:
         self._live_next = 0.0
         self._final = False
         self._live_carry: list[np.ndarray] = []
-        bp = blueprint(world.arena.bounds, world.n)
+        viz = world.cfg.viz
+        bp = blueprint(world.arena.bounds, world.n, viz.color_by, viz.transfers)
         for r in self._streams:
             r.send_blueprint(bp)
         self._series: dict[str, list[float]] = {k: [] for k in SERIES}
