@@ -52,7 +52,7 @@ from embodied.checkpoint import CheckpointError, save_checkpoint
 from embodied.compilenotice import CompileNotice
 from embodied.config import Config, ConfigError
 from embodied.progress import Progress
-from embodied.record import Recorder, RunFolder
+from embodied.record import Recorder, RunFolder, write_json_atomic
 from embodied.scenario import Scenario
 from embodied.world import NumericalError, World
 
@@ -219,6 +219,8 @@ def _run_locked(
     chosen = _choose_checkpoint(recorder, scenario, cfg, folder, doc) if opts.resume else None
     if opts.resume and chosen is None:
         return _nothing_to_do(opts, scenario, folder, doc), None
+    if chosen is not None:
+        _extend(folder, doc, cfg.run.steps)
     world = scenario.world(cfg)
     payload, sync = None, _Sync(None, 0)
     if chosen is not None:
@@ -422,6 +424,16 @@ def _read_config_doc(folder: RunFolder) -> dict[str, Any]:
             "--resume", str(folder.path), "a run folder with a readable config.json"
         ) from None
     return doc if isinstance(doc, dict) else {}
+
+
+def _extend(folder: RunFolder, doc: dict[str, Any], steps: int) -> None:
+    """A resume with ``--steps`` makes that the run's length: ``config.json`` says so, so
+    that a later ``--resume`` without ``--steps`` continues to it (it went back to the
+    first session's length and refused a run already past it)."""
+    run = doc.get("config", {}).get("run")
+    if isinstance(run, dict) and run.get("steps") != steps:
+        run["steps"] = steps
+        write_json_atomic(folder / "config.json", doc)
 
 
 def _status(folder: RunFolder) -> str | None:

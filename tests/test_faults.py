@@ -513,6 +513,24 @@ def test_resuming_a_completed_run_does_nothing(tmp_path, reference):
     assert _contents(out) == before  # no recording part either: the run made none
 
 
+def test_a_resume_without_steps_continues_to_the_length_it_was_last_given(tmp_path, reference):
+    """--steps on a resume makes that the run's length: a later --resume without it went
+    back to config.json's first length and refused the run ("at least the ... steps the
+    run has made")."""
+    out = tmp_path / "run"
+    shutil.copytree(reference[600], out)
+    r = _child(out, 800, "step:700", resume=True)  # extended to 800, stopped at 700
+    assert r.returncode == 143, r.stderr
+    assert json.loads((out / "config.json").read_text())["config"]["run"]["steps"] == 800
+    r = _run([*EMBODIED, "run", "phototaxis", "--resume", str(out), "--quiet"])
+    assert r.returncode == 0, r.stderr
+    assert _summary(out)["status"] == "completed" and _summary(out)["steps"] == 800
+    got, ref = _files(out), _files(reference[800])  # (genome snapshots follow the length)
+    assert got["metrics"] == ref["metrics"] and got["receptions"] == ref["receptions"]
+    r = _run([*EMBODIED, "run", "phototaxis", "--resume", str(out)])
+    assert r.returncode == 0 and "completed all its 800 steps" in r.stdout, r.stderr
+
+
 def test_a_resumed_run_records_only_if_its_run_did(tmp_path, reference):
     out = _stopped(tmp_path)  # a run made with no recording
     r = _run([*EMBODIED, "run", "phototaxis", "--resume", str(out), "--quiet"])
