@@ -86,7 +86,10 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
         help="with --viewer/--serve: if no viewer can start, warn and run anyway",
     )
     v.add_argument(
-        "--rrd", type=Path, metavar="FILE", help="recording file (default in the run folder)"
+        "--rrd",
+        type=Path,
+        metavar="FILE",
+        help="recording file, a name ending in .rrd (default in the run folder)",
     )
     v.add_argument("--no-rrd", action="store_true", help="write no recording")
     v.add_argument("--quiet", action="store_true", help="print nothing but errors")
