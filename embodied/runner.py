@@ -321,8 +321,8 @@ def _run_locked(
     }
     if logger is not None and logger.recording_lost:  # the file stopped; the run went on
         extra["recording_error"] = logger.recording_lost
-    if lost.all():
-        extra["recordings_incomplete"] = lost.all()
+    if incomplete := lost.all():
+        extra["recordings_incomplete"] = incomplete
     summary = _write_summary(recorder, world, status, wall, error, extra)
     if summary["status"] != status:  # the summary could not be written
         status, code = summary["status"], 1
@@ -517,10 +517,9 @@ class _Lost:
     for recordings in the run folder, paths for others."""
 
     def __init__(self, folder: RunFolder, payload: dict[str, Any] | None) -> None:
-        self.earlier: dict[str, dict[str, Any]] = {
-            k: v if isinstance(v, dict) else {"error": v, "stopped_at": None}
-            for k, v in (payload or {}).get("recordings_incomplete", {}).items()
-        }
+        self.earlier: dict[str, dict[str, Any]] = dict(
+            (payload or {}).get("recordings_incomplete", {})
+        )
         self.folder, self.logger = folder, None
 
     def gaps(self, start: int) -> tuple[int, ...]:
@@ -679,14 +678,15 @@ def _report(
         more = len(extra) - 4
         lines.append(f"  ({more} more external_* column{'s' if more > 1 else ''} in metrics.csv)")
     lines.append(f"  run folder: {folder.path}")
-    if logger is not None and logger.path is not None:
+    rec = logger.path if logger is not None else None
+    if rec is not None:
         why = logger.recording_lost
-        lines.append(f"  recording:  {logger.path}" + (f" (incomplete: {why})" if why else ""))
+        lines.append(f"  recording:  {rec}" + (f" (incomplete: {why})" if why else ""))
     for key, entry in (lost.earlier if lost else {}).items():  # an earlier session's part
         lines.append(f"  earlier:    {lost.path(key)} (incomplete: {entry['error']})")
-    if logger is not None and logger.path is not None:
-        default = logger.path.parent == folder.path and logger.path.name.startswith("recording.")
-        lines.append(f"  open it:    embodied view {folder.path if default else logger.path}")
+    if rec is not None:
+        default = rec.parent == folder.path and rec.name.startswith("recording.")
+        lines.append(f"  open it:    embodied view {folder.path if default else rec}")
     if logger is not None and logger.viewer_lost:
         lines.append(f"  viewer:     {logger.viewer_lost}")
     if status == "interrupted":

@@ -503,7 +503,7 @@ class RerunLogger:
         """Close the file whole after the frames :meth:`_room_for` had room for."""
         err = self._room_error
         self._flush_series()  # the series points gathered so far belong in it too
-        if self._file_last is not None and self.live is not self.rec:
+        if self._file_last is not None:
             self._clear("arena", self._file_last + 1, self._to_file)  # no frame after it
         self._flush_file()
         if self.file_error is None:
