@@ -560,3 +560,28 @@ def test_the_arena_view_names_what_the_robots_colours_mean():
             assert arena.name.startswith(f"arena: robots by {mode.replace('lineage', 'the')}")
             assert arena.name.endswith(", pink arrows genes accepted") == transfers
     assert "purple empty to yellow full" in ARENA_TITLES["battery"]
+
+
+def test_a_lamp_is_ringed_above_the_robots_that_crowd_on_it(tmp_path):
+    """Evolved phototaxis piles the robots on the lamp, which the disks then hid: a ring
+    around each light is drawn above the robots and their heading marks."""
+    w = get_scenario("phototaxis").world(get_scenario("phototaxis").config({}))
+    path = tmp_path / "r.rrd"
+    logger = RerunLogger(w, path=path)
+    logger.on_start(w)
+    logger.close()
+    orders: dict[str, float] = {}
+    rings = None
+    for ch in _chunks(path):
+        batch = ch.to_record_batch()
+        for col in batch.schema.names:
+            if col.endswith(":draw_order"):
+                orders[f"{ch.entity_path}:{col}"] = batch.column(col).to_pylist()[0][0]
+        if str(ch.entity_path) == "/arena/lights/rings":
+            rings = batch.column("LineStrips2D:strips").to_pylist()[0]
+    (light,) = w.arena.lights
+    assert rings is not None and len(rings) == 1
+    centre = np.mean(np.array(rings[0])[:-1], axis=0)
+    assert np.allclose(centre, [light.position[0], -light.position[1]], atol=1e-6)
+    top = max(v for k, v in orders.items() if k.startswith("/arena/robots:"))
+    assert orders["/arena/lights/rings:LineStrips2D:draw_order"] > top

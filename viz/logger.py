@@ -724,6 +724,19 @@ class RerunLogger:
             )
             for k, (x, y) in enumerate(pts):
                 _label(rec, f"arena/lights/label{k}", x, y, "light", LABEL_COLORS["light"])
+            # a ring over the robots, which crowd on a lamp and hid it
+            turn = np.linspace(0.0, 2.0 * np.pi, 33)
+            ring = 0.06 * np.stack([np.cos(turn), np.sin(turn)], axis=1)
+            rec.log(
+                "arena/lights/rings",
+                rr.LineStrips2D(
+                    [_flip(c + ring) for c in pts],
+                    radii=[0.005],
+                    colors=[[255, 110, 20]],
+                    draw_order=13,
+                ),
+                static=True,
+            )
 
     def _log_constant_parts(self, world: World) -> None:
         """Components that never change are logged once, statically."""
