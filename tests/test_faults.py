@@ -617,6 +617,21 @@ def test_a_recording_that_would_not_fit_stops_whole_and_the_run_goes_on(tmp_path
     assert (out / "recording.rrd").stat().st_size > 0.8 * (600_000 - (256 << 10)) / (1 + 1 / 16)
 
 
+def test_a_recording_near_its_limit_goes_on_in_smaller_parts(tmp_path):
+    """The default run's batches are 1,000 frames: the one that does not fit whole is sent
+    in smaller and smaller parts, each measured on the file, where the file stopped after
+    its first part (0.73 MB under this 2 MB limit; 1.80 MB now)."""
+    pytest.importorskip("rerun")
+    from viz.repair import verify_recording
+
+    out = tmp_path / "run"
+    cmd = [*EMBODIED, "run", "phototaxis", "--steps", "30000", "--out", str(out), "--quiet"]
+    r = _run([*cmd, "--set", "record.receptions=off"], preexec_fn=_limited(2_048_000))
+    assert r.returncode == 0 and r.stderr.startswith("warning: [Errno 27]"), r.stderr
+    assert verify_recording(out / "recording.rrd") is None
+    assert (out / "recording.rrd").stat().st_size > 1_500_000
+
+
 def test_a_resumed_run_keeps_saying_which_earlier_recording_stopped_short(tmp_path):
     """The summary and the report of every later session name the earlier part that
     stopped (the frames it lacks are not in any part), not only the session's own; and
