@@ -219,8 +219,6 @@ def _run_locked(
     chosen = _choose_checkpoint(recorder, scenario, cfg, folder, doc) if opts.resume else None
     if opts.resume and chosen is None:
         return _nothing_to_do(opts, scenario, folder, doc), None
-    if chosen is not None:
-        _extend(folder, doc, cfg.run.steps)
     world = scenario.world(cfg)
     payload, sync = None, _Sync(None, 0)
     if chosen is not None:
@@ -233,6 +231,7 @@ def _run_locked(
         _say(opts, msg)
         sync = _resume_world(world, header, payload, folder, doc)
         recorder.restore(payload["recorder"])  # verified by resume.choose: cuts, never pads
+        _extend(folder, doc, cfg.run.steps)  # the resume is accepted: its length is the run's
     ident = resume.identity(scenario.name, cfg, recorder.run_id)
     steps = cfg.run.steps
     if opts.max_steps is not None:
