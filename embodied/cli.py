@@ -18,9 +18,9 @@ import json
 import os
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
+from embodied.args import Parser, path_arg
 from embodied.config import (
     Config,
     ConfigError,
@@ -32,11 +32,6 @@ from embodied.config import (
 )
 
 __all__ = ["main", "scenario_main"]
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"error: {message} (see --help)\n")
 
 
 def _fail(msg: str) -> int:
@@ -51,7 +46,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--seed", metavar="S", help="run.seed (read as --set run.seed=S)")
     g.add_argument(
         "--out",
-        type=Path,
+        type=path_arg,
         metavar="DIR",
         help="run folder (default runs/<scenario>-<date>-<time>-s<seed>)",
     )
@@ -66,7 +61,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--force", action="store_true", help="replace the run files in --out")
     g.add_argument(
         "--resume",
-        type=Path,
+        type=path_arg,
         metavar="DIR",
         help="continue the run in DIR from its last checkpoint",
     )
@@ -87,7 +82,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     )
     v.add_argument(
         "--rrd",
-        type=Path,
+        type=path_arg,
         metavar="FILE",
         help="recording file, a name ending in .rrd (default in the run folder)",
     )
@@ -150,7 +145,7 @@ def run_command(scenario, argv: Sequence[str], prog: str) -> int:
     """Parse run options for ``scenario`` and run it; returns the exit status."""
     from embodied.runner import RunOptions, run_scenario
 
-    p = _Parser(
+    p = Parser(
         prog=prog,
         description=scenario.summary,
         epilog=(scenario.doc.strip().split("\n\n")[0] if scenario.doc else None),

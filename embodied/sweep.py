@@ -22,7 +22,6 @@ second sweep (or run) on the same folder is refused before it touches anything.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import csv
 import io
@@ -45,6 +44,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from embodied.args import Parser, path_arg
 from embodied.config import ConfigError, dotted, load_toml, parse_set
 from embodied.lock import LOCK_NAME, FolderLock
 from embodied.record import write_table
@@ -516,6 +516,8 @@ def run_sweep(
     if plan.get("batch", 1) > 1 and backend != "local":
         raise ConfigError("--batch", plan["batch"], "1 with --backend ray (batches run locally)")
     _validate(plan, sc)
+    if out.is_dir():
+        _check_folder(out, plan, force)  # before the lock file: a refusal leaves no trace
     ray = _connect_ray(address, quiet) if backend == "ray" else None  # before anything is written
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -525,6 +527,46 @@ def run_sweep(
         ) from None
     with FolderLock(out):  # one sweep per folder; each run also locks its own folder
         return _run_sweep_locked(plan, out, sc, scenario, workers, backend, ray, force, quiet)
+
+
+def read_plan(out: Path, option: str = "FOLDER", hint: str = "") -> Plan:
+    """``out/sweep.json``, the sweep's plan.
+
+    Raises:
+        ConfigError: it is missing, not JSON, or not a plan (an object with its runs).
+    """
+    path = out / "sweep.json"
+    try:
+        plan = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(option, str(out), "a sweep folder (no sweep.json there)") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) else "not JSON"
+        raise ConfigError(
+            option, str(out), f"a sweep folder with a readable sweep.json ({why}{hint})"
+        ) from None
+    if not isinstance(plan, dict) or not isinstance(plan.get("runs"), list):
+        raise ConfigError(
+            option, str(out), f"a sweep folder whose sweep.json is a sweep's plan (it is not{hint})"
+        )
+    return plan
+
+
+def _check_folder(out: Path, plan: Plan, force: bool) -> None:
+    """Refuse an ``out`` that holds something other than this sweep (unless ``force``)."""
+    if (out / "sweep.json").exists():
+        if force:
+            return
+        old = read_plan(out, "--out", "; use --force to replace it")
+        if not same_plan(old, plan):
+            raise ConfigError(
+                "--out",
+                str(out),
+                "a new folder or the same sweep (it holds a "
+                "different sweep.json; use --force to replace it)",
+            )
+    elif any(f.name != LOCK_NAME for f in out.iterdir()) and not force:
+        raise ConfigError("--out", str(out), "an empty or new folder, or a sweep folder")
 
 
 def _run_sweep_locked(
@@ -538,18 +580,8 @@ def _run_sweep_locked(
     force: bool,
     quiet: bool,
 ) -> dict[str, Any]:
+    _check_folder(out, plan, force)  # again, now that no other process can change it
     plan_path = out / "sweep.json"
-    if plan_path.exists():
-        old = json.loads(plan_path.read_text())
-        if not same_plan(old, plan) and not force:
-            raise ConfigError(
-                "--out",
-                str(out),
-                "a new folder or the same sweep (it holds a "
-                "different sweep.json; use --force to replace it)",
-            )
-    elif any(f.name != LOCK_NAME for f in out.iterdir()) and not force:
-        raise ConfigError("--out", str(out), "an empty or new folder, or a sweep folder")
     plan_path.write_text(json.dumps(plan, indent=2) + "\n")
     ref = sc if scenario is not None else plan["scenario"]
     todo = []
@@ -786,7 +818,7 @@ def mean_band(
 
 def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
     """Aggregate a sweep folder into results.csv, summary.csv and plots, from files alone."""
-    plan = json.loads((out / "sweep.json").read_text())
+    plan = read_plan(out)
     rows = []
     series: dict[int, list[list[dict[str, float]]]] = {}
     for run in plan["runs"]:
@@ -959,7 +991,7 @@ def read_sweep_file(
 def sweep_main(argv: Sequence[str]) -> int:
     from embodied.scenario import get_scenario
 
-    p = argparse.ArgumentParser(prog="embodied sweep", description=__doc__.split("\n\n")[0])
+    p = Parser(prog="embodied sweep", description=__doc__.split("\n\n")[0])
     p.add_argument("scenario")
     p.add_argument(
         "--seeds", type=int, help="replicates per condition (default: the file's seeds, else 5)"
@@ -983,7 +1015,7 @@ def sweep_main(argv: Sequence[str]) -> int:
     p.add_argument("--steps", type=int, help="run.steps of every run")
     p.add_argument("--robots", type=int, help="robots.count of every run")
     p.add_argument("--sweep-seed", type=int, help="root of the runs' seeds (default 0)")
-    p.add_argument("--out", type=Path, required=True, help="sweep folder")
+    p.add_argument("--out", type=path_arg, required=True, help="sweep folder")
     p.add_argument("--workers", type=int, help="local worker processes (default: cores)")
     p.add_argument(
         "--batch",
@@ -1081,13 +1113,14 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
 
 
 def report_main(argv: Sequence[str]) -> int:
-    p = argparse.ArgumentParser(prog="embodied report", description=report.__doc__)
-    p.add_argument("folder", type=Path)
+    p = Parser(prog="embodied report", description=report.__doc__)
+    p.add_argument("folder", metavar="FOLDER", type=path_arg, help="a sweep folder")
     p.add_argument("--metric", action="append", help="metric to plot (repeatable)")
     a = p.parse_args(list(argv))
-    if not (a.folder / "sweep.json").exists():
-        print(f"error: {a.folder}: not a sweep folder (no sweep.json)", file=sys.stderr)
+    try:
+        summary = report(a.folder, a.metric)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
-    summary = report(a.folder, a.metric)
     _print_summary(summary, a.folder)
     return 0

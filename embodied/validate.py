@@ -24,7 +24,6 @@ genes, sensor order, input and output scaling, robot model) and ``controller.py`
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import shutil
@@ -36,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from embodied.args import Parser, path_arg
 from embodied.config import Config, ConfigError, build_config, parse_set
 from embodied.record import write_table
 from embodied.snapshots import load_genomes
@@ -382,8 +382,8 @@ def _input_names(run: Run) -> list[str]:
 
 
 def validate_main(argv: Sequence[str]) -> int:
-    p = argparse.ArgumentParser(prog="embodied validate", description=__doc__.split("\n\n")[0])
-    p.add_argument("folder", type=Path, help="a finished or checkpointed run folder")
+    p = Parser(prog="embodied validate", description=__doc__.split("\n\n")[0])
+    p.add_argument("folder", type=path_arg, help="a finished or checkpointed run folder")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--robot", type=int, help="give this robot's genome to every robot")
     g.add_argument("--lineage", action="store_true", help="use the most common lineage")
@@ -400,7 +400,7 @@ def validate_main(argv: Sequence[str]) -> int:
     p.add_argument("--steps", type=int, help="steps per trial (default min(run, 3000))")
     p.add_argument("--seed", type=int, default=1000, help="seed of the first trial")
     p.add_argument("--no-baseline", action="store_true")
-    p.add_argument("--out", type=Path, help="where to write (default RUN/validation)")
+    p.add_argument("--out", type=path_arg, help="where to write (default RUN/validation)")
     p.add_argument("--force", action="store_true", help="replace a validation in --out")
     p.add_argument("--quiet", action="store_true")
     a = p.parse_args(list(argv))
@@ -447,13 +447,13 @@ def validate_main(argv: Sequence[str]) -> int:
 
 
 def export_main(argv: Sequence[str]) -> int:
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="embodied export",
         description="export one robot's controller as controller.json + controller.py",
     )
-    p.add_argument("folder", type=Path)
+    p.add_argument("folder", type=path_arg)
     p.add_argument("--robot", type=int, required=True)
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=path_arg, required=True)
     a = p.parse_args(list(argv))
     try:
         out = export(a.folder, a.robot, a.out)

@@ -138,6 +138,39 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
     assert not out.exists()  # nothing written
 
 
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", "phototaxis", "--out", ""],
+        ["run", "phototaxis", "--rrd", ""],
+        ["run", "phototaxis", "--resume", ""],
+        ["sweep", "phototaxis", "--out", ""],
+        ["sweep", "phototaxis", "--out", "OUT", "--bogus"],
+        ["report", ""],
+        ["validate", ""],
+        ["validate", "RUN", "--out", ""],
+        ["validate", "RUN", "--bogus"],
+        ["export", "", "--robot", "0", "--out", "OUT"],
+        ["view", ""],
+        ["view", "RUN", "--png", ""],
+    ],
+)
+def test_every_subcommand_refuses_an_empty_name_or_an_unknown_option_in_one_line(
+    tmp_path, capsys, args
+):
+    """An empty name is refused (``Path("")`` would be the current folder, and a run
+    would write into it), and every subcommand's parse errors are one line, not the
+    usage block and then the error."""
+    args = [str(tmp_path / a) if a in ("OUT", "RUN") else a for a in args]
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ")
+    assert ("an empty name" if "" in args else "unrecognized arguments") in err[0]
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_run_refused_while_its_world_is_built_leaves_no_folders(tmp_path):
     """An error raised once the run folder exists (the arena's own checks) removes the
     folder and the parent folders the run made for it, and nothing it did not make."""

@@ -359,6 +359,36 @@ def test_bad_sweep_input_exits_2(tmp_path, capsys):
     assert "different sweep" in capsys.readouterr().err
 
 
+def test_a_folder_a_sweep_refuses_keeps_what_it_held_and_gains_no_lock_file(tmp_path, capsys):
+    """A folder of other files, a sweep.json that is not JSON, and one that is JSON but no
+    plan: ``sweep`` and ``report`` refuse each in one line, and leave the folder as it
+    was (the lock file was made before the check, and a bad plan was a traceback)."""
+    from embodied.sweep import report_main
+
+    args = ["phototaxis", "--seeds", "2", "--steps", "20", "--robots", "2", "--quiet"]
+    cases = [("notes.txt", "mine", "an empty or new folder, or a sweep folder")]
+    cases += [("sweep.json", "garbage", "a readable sweep.json (not JSON")]
+    cases += [("sweep.json", "[1]", "whose sweep.json is a sweep's plan (it is not")]
+    for k, (name, text, fragment) in enumerate(cases):
+        out = tmp_path / f"f{k}"
+        out.mkdir()
+        (out / name).write_text(text)
+        assert sweep_main([*args, "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"error: --out = '{out}'") and fragment in err[0]
+        assert [f.name for f in out.iterdir()] == [name]
+        assert (out / name).read_text() == text
+        if name == "sweep.json":
+            assert report_main([str(out)]) == 2
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and err[0].startswith(f"error: FOLDER = '{out}'")
+            assert fragment in err[0]
+    assert report_main([str(tmp_path / "f0")]) == 2
+    assert "a sweep folder (no sweep.json there)" in capsys.readouterr().err
+    assert sweep_main([*args, "--out", str(tmp_path / "f2"), "--force"]) == 0
+    assert json.loads((tmp_path / "f2" / "sweep.json").read_text())["scenario"] == "phototaxis"
+
+
 def test_progress_in_a_log_prints_a_line_only_when_counts_change(capsys):
     from embodied.sweep import _Progress
 

@@ -18,8 +18,8 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
 
+from embodied.args import Parser, path_arg
 from embodied.config import ConfigError
 from viz.procs import HOST, ViewerUnavailable, free_port, start, stop_signals, viewer_ready
 
@@ -144,9 +144,9 @@ def _steps(state) -> tuple[int, int] | None:
 
 def view_main(argv: Sequence[str]) -> int:
     """``embodied view RUN [--png OUT | --serve]``; returns the exit status."""
-    p = _Parser(prog="embodied view", description=__doc__.split("\n\n")[0])
-    p.add_argument("run", metavar="RUN", type=Path, help="a run folder, or an .rrd file")
-    p.add_argument("--png", type=Path, metavar="OUT", help="render a snapshot instead")
+    p = Parser(prog="embodied view", description=__doc__.split("\n\n")[0])
+    p.add_argument("run", metavar="RUN", type=path_arg, help="a run folder, or an .rrd file")
+    p.add_argument("--png", type=path_arg, metavar="OUT", help="render a snapshot instead")
     p.add_argument("--step", type=int, help="snapshot at this step (default: the last)")
     p.add_argument("--size", default="1280x720", help="snapshot size in pixels, WxH")
     p.add_argument(
@@ -219,8 +219,3 @@ def _view(a: argparse.Namespace) -> int:
         print(f"error: {what} exited with status {proc.proc.returncode}", file=sys.stderr)
         return 1
     return code
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"error: {message} (see --help)\n")
