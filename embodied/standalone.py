@@ -15,7 +15,8 @@ to the [0, 1] range the controller evolved with by ``(raw - offset) / scale``, c
 For a robot with other sensor ranges or wheel speeds (the Khepera transfer of the
 evolutionary-robotics textbook chapter this simulator follows: "rescaling the parameters
 ... to appropriate ranges"), load with
-``load(path, input_scale=[...], output_scale=...)``.
+``load(path, input_scale=[...], output_scale=...)`` (``input_scale`` and
+``input_offset``: one number per input, or one number for every input).
 
 Runs on Python 3.8 and later (a real robot's computer often has an older Python than
 the simulator's); tests/test_standalone.py runs it on the oldest interpreter it finds.
@@ -36,6 +37,19 @@ def _dot(w: list, x: list) -> float:
     return sum(wi * xi for wi, xi in zip(w, x))
 
 
+def _per_input(given, exported: list, n: int, name: str) -> list:
+    """One float per input: ``given`` (a list, or one number for every input), else the
+    exported list."""
+    if given is None:
+        given = exported
+    elif isinstance(given, (int, float)):
+        given = [given] * n
+    values = [float(x) for x in given]
+    if len(values) != n:
+        raise ValueError(f"{name} needs {n} values, one per input (or one number for all)")
+    return values
+
+
 class Controller:
     """The exported network or rule machine, evaluated one step at a time."""
 
@@ -51,10 +65,8 @@ class Controller:
         self.inputs = list(doc["inputs"])
         self.genes = [float(g) for g in doc["genes"]]
         n = len(self.inputs)
-        self.scale = [float(x) for x in (input_scale or doc["input_scale"])]
-        self.offset = [float(x) for x in (input_offset or doc["input_offset"])]
-        if len(self.scale) != n or len(self.offset) != n:
-            raise ValueError(f"input_scale and input_offset need {n} values, one per input")
+        self.scale = _per_input(input_scale, doc["input_scale"], n, "input_scale")
+        self.offset = _per_input(input_offset, doc["input_offset"], n, "input_offset")
         self.output_scale = float(output_scale if output_scale is not None else doc["output_scale"])
         self.params = doc.get("params", {})
         self.reset()

@@ -24,8 +24,10 @@ genes, sensor order, input and output scaling, robot model) and ``controller.py`
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import shutil
 import sys
 from collections.abc import Sequence
@@ -143,7 +145,12 @@ def _condition_cfg(base: Config, cond: dict[str, Any]) -> Config:
     return c.replace(**over)
 
 
-def _trial(run: Run, cfg: Config, genomes: np.ndarray, steps: int, baseline: bool) -> dict:
+def _trial_world(run: Run, cfg: Config, genomes: np.ndarray, baseline: bool) -> Any:
+    """The world of one trial, with the genomes given to its robots.
+
+    Raises:
+        ConfigError: the condition's configuration is refused, or the genomes do not fit.
+    """
     sc = run.scenario
     if baseline:
         cfg = cfg.replace(**sc.baseline)
@@ -157,6 +164,14 @@ def _trial(run: Run, cfg: Config, genomes: np.ndarray, steps: int, baseline: boo
         )
     if not baseline:
         world.set_genomes(genomes[np.arange(world.n) % len(genomes)])
+    return world
+
+
+def _trial(run: Run, cfg: Config, genomes: np.ndarray, steps: int, baseline: bool) -> dict:
+    sc = run.scenario
+    world = _trial_world(run, cfg, genomes, baseline)
+    if baseline:
+        cfg = cfg.replace(**sc.baseline)
     ev = sc.evaluator(cfg) if sc.evaluator is not None else None
     rows = []
     perf = []
@@ -196,7 +211,9 @@ def validate(
     run = load_run(folder)
     label, genomes = genome_set(run, which, robot)
     base = run.cfg
-    steps = steps or min(base.run.steps, 3000)
+    steps = min(base.run.steps, 3000) if steps is None else steps
+    if steps < 1:
+        raise ConfigError("--steps", steps, "an integer >= 1 (steps per trial)")
     conds: list[tuple[str, dict[str, Any]]] = []
     for s in noise:
         conds.append((f"noise x{s:g}", {"noise": s}))
@@ -214,23 +231,36 @@ def validate(
     sets = [(label, genomes, False)]
     if baseline and run.scenario.baseline:
         sets.append(("baseline", genomes, True))
+    # every condition's world is built once before any trial: a refused value (an
+    # unknown IR model, a table that cannot be read) stops the command before the work
+    plans = []
     for name, cond in conds:
-        cfg0 = _condition_cfg(base, cond)
-        for gname, g, is_base in sets:
-            for t in range(trials):
-                cfg = cfg0.replace(**{"run.seed": seed + t, "run.steps": steps})
-                res = _trial(run, cfg, g, steps, is_base)
-                rows.append(
-                    {"genomes": gname, "condition": name, "trial": t, "seed": seed + t, **res}
-                )
-                if not quiet:
-                    print(
-                        f"  {gname:24s} {name:18s} trial {t}: {score} = "
-                        f"{res.get(score, math.nan):.4g}",
-                        flush=True,
-                    )
+        cfg0 = _condition_cfg(base, cond).replace(**{"run.seed": seed, "run.steps": steps})
+        for _, g, is_base in sets:
+            _trial_world(run, cfg0, g, is_base)
+        plans.append((name, cfg0))
     dest = out or folder / "validation"
-    dest.mkdir(parents=True, exist_ok=True)
+    made = _writable(dest)
+    try:
+        for name, cfg0 in plans:
+            for gname, g, is_base in sets:
+                for t in range(trials):
+                    cfg = cfg0.replace(**{"run.seed": seed + t})
+                    res = _trial(run, cfg, g, steps, is_base)
+                    rows.append(
+                        {"genomes": gname, "condition": name, "trial": t, "seed": seed + t, **res}
+                    )
+                    if not quiet:
+                        print(
+                            f"  {gname:24s} {name:18s} trial {t}: {score} = "
+                            f"{res.get(score, math.nan):.4g}",
+                            flush=True,
+                        )
+    except BaseException:
+        for folder_made in reversed(made):
+            with contextlib.suppress(OSError):
+                folder_made.rmdir()  # only if still empty
+        raise
     write_table(dest / "validation.csv", rows)
     summary = _summarise(rows, score, higher)
     write_table(dest / "summary.csv", summary)
@@ -323,6 +353,25 @@ def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> 
     return True
 
 
+def _writable(dest: Path, option: str = "--out") -> list[Path]:
+    """Make ``dest`` (and its missing parents) and check that it takes files, before any
+    work; returns the folders it made, deepest last, for removal if the work fails.
+
+    Raises:
+        ConfigError: ``dest`` cannot be made or written to.
+    """
+    missing = [p for p in (dest, *dest.parents) if not p.exists()][::-1]
+    try:
+        dest.mkdir(parents=True, exist_ok=True)
+        if not os.access(dest, os.W_OK | os.X_OK):
+            raise PermissionError(13, "Permission denied")
+    except OSError as exc:
+        raise ConfigError(
+            option, str(dest), f"a folder that can be created and written to ({exc.strerror})"
+        ) from None
+    return missing
+
+
 def _numbers(option: str, text: str, kind: type, allowed: str) -> list[Any]:
     """A comma-separated list of numbers of one option; errors name the option."""
     try:
@@ -334,11 +383,24 @@ def _numbers(option: str, text: str, kind: type, allowed: str) -> list[Any]:
 # ----------------------------------------------------------------------------- export
 
 
-def export(folder: Path, robot: int, out: Path) -> Path:
-    """Write ``controller.json`` and ``controller.py`` for one robot of a run."""
+EXPORTED = ("controller.json", "controller.py")
+
+
+def export(folder: Path, robot: int, out: Path, force: bool = False) -> Path:
+    """Write ``controller.json`` and ``controller.py`` for one robot of a run.
+
+    Raises:
+        ConfigError: not a run folder, no such robot, ``out`` cannot be written, or it
+            holds an export already and ``force`` is not set.
+    """
     from embodied.controllers import make_controller
     from embodied.genome import genome_kind
 
+    held = [f for f in EXPORTED if (out / f).exists()]
+    if held and not force:
+        raise ConfigError(
+            "--out", str(out), f"another folder, or --force to replace the {held[0]} it holds"
+        )
     run = load_run(folder)
     _, genomes = genome_set(run, "population", robot)
     cfg = run.cfg
@@ -370,7 +432,7 @@ def export(folder: Path, robot: int, out: Path) -> Path:
             "seed": cfg.run.seed,
         },
     }
-    out.mkdir(parents=True, exist_ok=True)
+    _writable(out)
     (out / "controller.json").write_text(json.dumps(doc, indent=2) + "\n")
     shutil.copyfile(Path(__file__).with_name("standalone.py"), out / "controller.py")
     return out
@@ -382,13 +444,23 @@ def _input_names(run: Run) -> list[str]:
 
 
 def validate_main(argv: Sequence[str]) -> int:
-    p = Parser(prog="embodied validate", description=__doc__.split("\n\n")[0])
-    p.add_argument("folder", type=path_arg, help="a finished or checkpointed run folder")
+    p = Parser(
+        prog="embodied validate",
+        description="evaluate a run's evolved genomes frozen (no exchange, no mutation) in "
+        "fresh worlds under changed conditions, beside the scenario's hand-designed baseline",
+    )
+    p.add_argument(
+        "folder", metavar="RUN_DIR", type=path_arg, help="a finished or checkpointed run folder"
+    )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--robot", type=int, help="give this robot's genome to every robot")
     g.add_argument("--lineage", action="store_true", help="use the most common lineage")
-    p.add_argument("--trials", type=int, default=5)
-    p.add_argument("--noise", default="1", help="noise scales, e.g. 0,1,2")
+    p.add_argument(
+        "--trials", type=int, default=5, help="seeds per condition and genome set (default 5)"
+    )
+    p.add_argument(
+        "--noise", default="1", help="noise scales, e.g. 0,1,2 (default 1: the run's noise)"
+    )
     p.add_argument("--ir-model", default="", help="other IR models, e.g. table,enki")
     p.add_argument(
         "--table",
@@ -396,13 +468,22 @@ def validate_main(argv: Sequence[str]) -> int:
         "in embodied/data/khepera-ir)",
     )
     p.add_argument("--robots", default="", help="robot counts, e.g. 1,20 (1: alone)")
-    p.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="one more condition: the run's configuration with this key changed "
+        "(repeatable, one condition each), e.g. arena.width=3",
+    )
     p.add_argument("--steps", type=int, help="steps per trial (default min(run, 3000))")
-    p.add_argument("--seed", type=int, default=1000, help="seed of the first trial")
-    p.add_argument("--no-baseline", action="store_true")
-    p.add_argument("--out", type=path_arg, help="where to write (default RUN/validation)")
+    p.add_argument("--seed", type=int, default=1000, help="seed of the first trial (default 1000)")
+    p.add_argument(
+        "--no-baseline", action="store_true", help="skip the hand-designed baseline's trials"
+    )
+    p.add_argument("--out", type=path_arg, help="where to write (default RUN_DIR/validation)")
     p.add_argument("--force", action="store_true", help="replace a validation in --out")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     a = p.parse_args(list(argv))
     try:
         dest = a.out or a.folder / "validation"
@@ -451,12 +532,19 @@ def export_main(argv: Sequence[str]) -> int:
         prog="embodied export",
         description="export one robot's controller as controller.json + controller.py",
     )
-    p.add_argument("folder", type=path_arg)
-    p.add_argument("--robot", type=int, required=True)
-    p.add_argument("--out", type=path_arg, required=True)
+    p.add_argument(
+        "folder", metavar="RUN_DIR", type=path_arg, help="a finished or checkpointed run folder"
+    )
+    p.add_argument(
+        "--robot", type=int, required=True, help="the robot whose genome to export (its id)"
+    )
+    p.add_argument(
+        "--out", type=path_arg, required=True, help="folder for controller.json and controller.py"
+    )
+    p.add_argument("--force", action="store_true", help="replace an export already in --out")
     a = p.parse_args(list(argv))
     try:
-        out = export(a.folder, a.robot, a.out)
+        out = export(a.folder, a.robot, a.out, force=a.force)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -169,6 +169,20 @@ def test_exported_controller_runs_in_a_fresh_interpreter_without_the_package(tmp
     np.testing.assert_allclose(np.array(a) / 0.14, unit, atol=1e-12)  # rescaled output
 
 
+def test_an_exported_controller_takes_one_scale_for_every_input_or_one_per_input(tmp_path):
+    run = _run(tmp_path)
+    out = export(run, 0, tmp_path / "export")
+    mod = _load_standalone(out / "controller.py")
+    n = len(json.loads((out / "controller.json").read_text())["inputs"])
+    raw = [float(v) for v in np.linspace(0, 4000, n)]
+    one = mod.load(str(out / "controller.json"), input_scale=4095, input_offset=5.0)
+    each = mod.load(str(out / "controller.json"), input_scale=[4095] * n, input_offset=[5.0] * n)
+    assert one.step(raw) == each.step(raw)
+    assert one.step(raw) != mod.load(str(out / "controller.json")).step(raw)
+    with pytest.raises(ValueError, match=f"input_scale needs {n} values, one per input"):
+        mod.load(str(out / "controller.json"), input_scale=[1.0] * (n - 1))
+
+
 def test_bad_input_exits_2(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -188,6 +202,46 @@ def test_bad_input_exits_2(tmp_path, capsys):
     (other / "config.json").write_text(json.dumps(doc))
     assert validate_main([str(other), "--trials", "1", "--steps", "5"]) == 2
     assert "incompatible" in capsys.readouterr().err
+
+
+def test_a_refused_condition_or_folder_stops_validate_before_any_trial(tmp_path, capsys):
+    """Each refusal is one line, before the first trial prints (a bad IR model or table,
+    an unknown variant key were found only by the trials of the condition that used them,
+    after every earlier trial had run; an unwritable --out was a traceback after all of
+    them; --steps 0 ran the default length), and leaves no validation folder."""
+    run = _run(tmp_path)
+    base = [str(run), "--trials", "1", "--steps", "10"]
+    cases = [
+        (["--ir-model", "foo"], "error: sensors.ir.model = 'foo': one of ray, enki, table, none"),
+        (["--variant", "exchange.rtae=1"], "error: exchange.rtae = 1: unknown key"),
+        (["--ir-model", "table", "--table", str(tmp_path / "no.txt")], "a readable lookup-table"),
+        (["--out", "/proc/x/v"], "error: --out = '/proc/x/v': a folder that can be created"),
+        (["--out", str(tmp_path / "a" / "b"), "--ir-model", "foo"], "sensors.ir.model = 'foo'"),
+        (["--steps", "0"], "error: --steps = 0: an integer >= 1"),
+    ]
+    for args, start in cases:
+        assert validate_main([*base, *args]) == 2
+        out, err = capsys.readouterr()
+        assert out == ""  # no trial ran
+        assert len(err.strip().splitlines()) == 1 and start in err
+        assert not (run / "validation").exists() and not (tmp_path / "a").exists()
+
+
+def test_export_refuses_an_unwritable_folder_and_keeps_an_earlier_export(tmp_path, capsys):
+    run = _run(tmp_path)
+    assert export_main([str(run), "--robot", "0", "--out", "/proc/x"]) == 2
+    assert capsys.readouterr().err.startswith("error: --out = '/proc/x': a folder that can be")
+    out = tmp_path / "ctrl"
+    assert export_main([str(run), "--robot", "0", "--out", str(out)]) == 0
+    first = (out / "controller.json").read_text()
+    assert export_main([str(run), "--robot", "1", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"error: --out = '{out}': another folder, or --force to replace the controller.json "
+        "it holds"
+    )
+    assert (out / "controller.json").read_text() == first
+    assert export_main([str(run), "--robot", "1", "--out", str(out), "--force"]) == 0
+    assert json.loads((out / "controller.json").read_text())["run"]["robot"] == 1
 
 
 def test_a_second_validation_into_the_same_folder_needs_force(tmp_path, capsys):
