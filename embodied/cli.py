@@ -20,6 +20,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from embodied import __version__
 from embodied.args import Parser, path_arg
 from embodied.config import (
     Config,
@@ -39,11 +40,30 @@ def _fail(msg: str) -> int:
     return 2
 
 
-def _add_run_options(p: argparse.ArgumentParser) -> None:
+def _add_run_options(p: argparse.ArgumentParser, defaults: Config | None = None) -> None:
+    """The run options; with ``defaults`` (the scenario's configuration), the shortcuts'
+    help states their default."""
+
+    def default(value: Any) -> str:
+        return "" if defaults is None else f"; default {value:,}"
+
+    d = defaults
     g = p.add_argument_group("run")
-    g.add_argument("--robots", metavar="N", help="robots.count (read as --set robots.count=N)")
-    g.add_argument("--steps", metavar="T", help="run.steps (read as --set run.steps=T)")
-    g.add_argument("--seed", metavar="S", help="run.seed (read as --set run.seed=S)")
+    g.add_argument(
+        "--robots",
+        metavar="N",
+        help=f"robots.count (read as --set robots.count=N{default(d and d.robots.count)})",
+    )
+    g.add_argument(
+        "--steps",
+        metavar="T",
+        help=f"run.steps (read as --set run.steps=T{default(d and d.run.steps)})",
+    )
+    g.add_argument(
+        "--seed",
+        metavar="S",
+        help=f"run.seed (read as --set run.seed=S{default(d and d.run.seed)})",
+    )
     g.add_argument(
         "--out",
         type=path_arg,
@@ -150,7 +170,7 @@ def run_command(scenario, argv: Sequence[str], prog: str) -> int:
         description=scenario.summary,
         epilog=(scenario.doc.strip().split("\n\n")[0] if scenario.doc else None),
     )
-    _add_run_options(p)
+    _add_run_options(p, scenario.config({}))
     args = p.parse_args(list(argv))
     try:
         cfg = _resolve(scenario, args)
@@ -243,10 +263,19 @@ def _main(argv: Sequence[str] | None = None) -> int:
         print("usage: embodied <command> [options]\n\ncommands:")
         for k, v in commands.items():
             print(f"  {k:9s} {v}")
+        print("\n--version: the package's version")
         return 0 if argv else 2
+    if argv[0] == "--version":
+        print(f"embodied {__version__}")
+        return 0
     cmd, rest = argv[0], argv[1:]
     try:
         if cmd == "list":
+            if rest and rest[0] in ("-h", "--help"):
+                print("usage: embodied list\n\nthe scenarios, each with what it evolves")
+                return 0
+            if rest:
+                return _fail(f"embodied list takes no arguments (given {' '.join(rest)})")
             for name, sc in sorted(registry().items()):
                 print(f"{name:14s} {sc.summary}")
             return 0

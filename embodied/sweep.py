@@ -853,6 +853,14 @@ def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
             row["steps"] = int(last["step"])
         rows.append(row)
         series.setdefault(run["condition"], []).append(m if s.get("status") == "completed" else [])
+    columns = {k for runs in series.values() for m in runs if m for k in m[0]} - {"step", "time_s"}
+    unknown = [k for k in metrics or () if columns and k not in columns]
+    if unknown:
+        raise ConfigError(
+            "--metric",
+            unknown[0],
+            "a column of the runs' metrics.csv: " + ", ".join(sorted(columns)),
+        )
     cols = write_table(out / "results.csv", rows)
     keys = [k for k in cols if k.startswith(("final:", "mean:"))]
     summary_rows = []
@@ -991,8 +999,12 @@ def read_sweep_file(
 def sweep_main(argv: Sequence[str]) -> int:
     from embodied.scenario import get_scenario
 
-    p = Parser(prog="embodied sweep", description=__doc__.split("\n\n")[0])
-    p.add_argument("scenario")
+    p = Parser(
+        prog="embodied sweep",
+        description="run every combination of --grid values with --seeds replicates, one "
+        "run folder each, then aggregate them (as embodied report does)",
+    )
+    p.add_argument("scenario", help="a scenario name (embodied list)")
     p.add_argument(
         "--seeds", type=int, help="replicates per condition (default: the file's seeds, else 5)"
     )
@@ -1025,10 +1037,16 @@ def sweep_main(argv: Sequence[str]) -> int:
         help="run each condition's replicates K at a time as one world (one process per "
         "batch; K divides --seeds; see README)",
     )
-    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local worker processes, or a Ray cluster (pip install 'embodied[ray]'; "
+        "default local)",
+    )
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
     p.add_argument("--force", action="store_true", help="replace a different sweep in --out")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     a = p.parse_args(list(argv))
     try:
         if a.seeds is not None and a.seeds < 1:
@@ -1115,7 +1133,12 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
 def report_main(argv: Sequence[str]) -> int:
     p = Parser(prog="embodied report", description=report.__doc__)
     p.add_argument("folder", metavar="FOLDER", type=path_arg, help="a sweep folder")
-    p.add_argument("--metric", action="append", help="metric to plot (repeatable)")
+    p.add_argument(
+        "--metric",
+        action="append",
+        help="a metrics.csv column to plot (repeatable; default: mean_performance and up "
+        "to three of the scenario's external measures)",
+    )
     a = p.parse_args(list(argv))
     try:
         summary = report(a.folder, a.metric)

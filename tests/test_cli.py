@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import os
 import subprocess
@@ -12,8 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from embodied import __version__
 from embodied.cli import main
 from embodied.metrics import COLUMNS
+from embodied.scenario import get_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scenarios" / "phototaxis.py"
@@ -224,6 +227,37 @@ def test_list_config_and_help():
     assert "0.35" in line and " m " in line and "[0, 1000]" in line
     r = _run(str(SCRIPT), "--help")
     assert r.returncode == 0 and "--viewer" in r.stdout and "--set" in r.stdout
+
+
+def test_help_states_the_defaults_and_list_and_version_take_no_stray_options(capsys):
+    """``--help`` of a scenario gives its own defaults of the shortcuts; ``list`` refuses an
+    option it does not know (it printed the list), and ``--version`` is answered."""
+    with pytest.raises(SystemExit):
+        main(["run", "survival", "--help"])
+    out = capsys.readouterr().out
+    cfg = get_scenario("survival").config({})
+    assert f"run.steps=T; default {cfg.run.steps:,})" in " ".join(out.split())
+    assert f"robots.count=N; default {cfg.robots.count:,})" in " ".join(out.split())
+    for sub in ("validate", "export", "sweep", "report", "view"):
+        with pytest.raises(SystemExit):
+            main([sub, "--help"])
+        lines = [*capsys.readouterr().out.splitlines(), ""]
+        bare = [
+            ln
+            for ln, after in itertools.pairwise(lines)
+            if ln.startswith("  -")
+            and (len(ln.split()) < 2 or ln.split()[-1].isupper())
+            and not (after.startswith(" " * 6) and not after.strip().startswith("-"))
+        ]
+        assert not bare, f"{sub}: options without help: {bare}"
+    assert main(["list", "--bogus"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "error: embodied list takes no arguments (given --bogus)"
+    )
+    assert main(["list", "--help"]) == 0
+    assert capsys.readouterr().out.startswith("usage: embodied list")
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"embodied {__version__}"
 
 
 def test_rrd_and_no_rrd_together_are_refused_before_work(tmp_path, capsys):

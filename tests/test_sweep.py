@@ -148,13 +148,21 @@ def test_a_sweep_on_a_cold_cache_says_its_runs_compile_first(tmp_path, monkeypat
         assert (COLD in capsys.readouterr().err) is cold
 
 
-def test_report_from_folders_alone_matches(tmp_path):
+def test_report_from_folders_alone_matches(tmp_path, capsys):
     plan = make_plan("phototaxis", GRID, 1, 0, FIXED)
     run_sweep(plan, tmp_path / "s", workers=2, quiet=True)
     before = (tmp_path / "s" / "results.csv").read_text()
     (tmp_path / "s" / "results.csv").unlink()
     report(tmp_path / "s")
     assert (tmp_path / "s" / "results.csv").read_text() == before
+    from embodied.sweep import report_main
+
+    files = sorted(p.name for p in (tmp_path / "s").iterdir())
+    assert report_main([str(tmp_path / "s"), "--metric", "diversty"]) == 2  # misspelt
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --metric = 'diversty': a column of")
+    assert "diversity" in err[0]
+    assert sorted(p.name for p in (tmp_path / "s").iterdir()) == files  # no empty plot
 
 
 @pytest.mark.slow

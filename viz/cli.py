@@ -144,11 +144,18 @@ def _steps(state) -> tuple[int, int] | None:
 
 def view_main(argv: Sequence[str]) -> int:
     """``embodied view RUN [--png OUT | --serve]``; returns the exit status."""
-    p = Parser(prog="embodied view", description=__doc__.split("\n\n")[0])
+    p = Parser(
+        prog="embodied view",
+        description="open a run folder's recording in the rerun viewer, or render a PNG of it",
+    )
     p.add_argument("run", metavar="RUN", type=path_arg, help="a run folder, or an .rrd file")
-    p.add_argument("--png", type=path_arg, metavar="OUT", help="render a snapshot instead")
+    p.add_argument(
+        "--png", type=path_arg, metavar="OUT", help="render a PNG snapshot to OUT instead"
+    )
     p.add_argument("--step", type=int, help="snapshot at this step (default: the last)")
-    p.add_argument("--size", default="1280x720", help="snapshot size in pixels, WxH")
+    p.add_argument(
+        "--size", default="1280x720", help="snapshot size in pixels, WxH (default 1280x720)"
+    )
     p.add_argument(
         "--view",
         default="all",
