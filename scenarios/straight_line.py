@@ -53,7 +53,8 @@ class Wheels(Evaluator):
 
 SCENARIO = Scenario(
     name="straight_line",
-    summary="two constant wheel genes learn to drive straight (the ERSim example)",
+    summary="two constant wheel genes rewarded for driving straight (the ERSim example; "
+    "they do not converge to it here, see docs/results.md)",
     arena=arena,
     reference_robots=10,
     reward=reward,
