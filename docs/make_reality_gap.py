@@ -52,10 +52,16 @@ def _read(path: Path) -> list[dict[str, str]]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--work", type=Path, default=ROOT / "sweeps" / "results")
-    p.add_argument("--runs", type=int, default=5)
-    p.add_argument("--trials", type=int, default=5)
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument(
+        "--work",
+        type=Path,
+        default=ROOT / "sweeps" / "results",
+        help="make_results.py's work folder, whose phototaxis runs are validated "
+        "(default sweeps/results)",
+    )
+    p.add_argument("--runs", type=int, default=5, help="runs validated (default 5)")
+    p.add_argument("--trials", type=int, default=5, help="trials per condition (default 5)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     a = p.parse_args(argv)
     sys.path.insert(0, str(DOCS))
     import make_results
@@ -100,10 +106,15 @@ def main(argv: list[str] | None = None) -> int:
         ys = np.array([cell(g, c, f"{SCORE}:f_avg") for c in conds])
         x = np.arange(len(conds)) + 0.12 * (k - 0.5)
         ax.errorbar(
-            x, ys[:, 0], yerr=[ys[:, 0] - ys[:, 1], ys[:, 2] - ys[:, 0]], fmt=marker, capsize=3
+            x,
+            ys[:, 0],
+            yerr=[ys[:, 0] - ys[:, 1], ys[:, 2] - ys[:, 0]],
+            fmt=marker,
+            capsize=3,
+            label="evolved (PGTA)" if g == "population" else "Braitenberg",
         )
-        ax.plot([], [], marker, label="evolved (PGTA)" if g == "population" else "Braitenberg")
     ax.set_xticks(range(len(conds)), conds, fontsize=8)
+    ax.set_xlabel("validation condition (noise scale, IR model, robot count)", fontsize=8)
     ax.set_ylabel(f"{SCORE} (f_avg)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
