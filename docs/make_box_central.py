@@ -267,8 +267,7 @@ def _end(values: list[float]) -> float:
     return float(np.mean(values[-k:]))
 
 
-def _fmt(c: tuple[float, float, float]) -> str:
-    return "n/a" if math.isnan(c[0]) else f"{c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}]"
+_fmt = page_cli.fmt
 
 
 ROWS = {

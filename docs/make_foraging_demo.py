@@ -9,6 +9,7 @@ Runs go to ``runs/foraging-demo/`` (about 20 s each on one core).
 
 from __future__ import annotations
 
+import argparse
 import csv
 import sys
 from pathlib import Path
@@ -55,4 +56,11 @@ def main(root: Path = Path("runs/foraging-demo")) -> str:
 
 
 if __name__ == "__main__":
-    sys.stdout.write(main() + "\n")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument(
+        "--work",
+        type=Path,
+        default=Path("runs/foraging-demo"),
+        help="folder of the runs (default runs/foraging-demo)",
+    )
+    sys.stdout.write(main(ap.parse_args().work) + "\n")

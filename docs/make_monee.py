@@ -166,8 +166,7 @@ def paired(a: list[float], b: list[float]) -> tuple[float, float, float]:
     return mean_ci([a[i] - b[i] for i in range(n)])
 
 
-def _fmt(c: tuple[float, float, float], d: int = 3) -> str:
-    return "n/a" if math.isnan(c[0]) else f"{c[0]:.{d}f} [{c[1]:.{d}f}, {c[2]:.{d}f}]"
+_fmt = page_cli.fmt
 
 
 def _ran(data: dict[str, dict[str, Any]]) -> bool:
@@ -298,6 +297,8 @@ def page(
 ) -> str:
     """The markdown of docs/monee.md."""
     v = verdicts(data)
+    if quick:
+        v = {k: (page_cli.NO_VERDICT, why) for k, (_, why) in v.items()}
     n, steps = fixed["robots.count"], fixed["run.steps"]
     life = fixed.get("exchange.medea.lifetime", 400)
     done = {k: min(len(data[k][c]["runs"]) for c in CONDITIONS) for k in SETTINGS}
@@ -377,7 +378,7 @@ def page(
         *FIDELITY,
     ]
     if quick:
-        lines.insert(2, "**Quick mode: a smoke test, not a result.**\n")
+        lines.insert(2, page_cli.SMOKE)
     return "\n".join(lines)
 
 

@@ -108,8 +108,7 @@ def collect(work: Path) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _fmt(c: tuple[float, float, float]) -> str:
-    return "n/a" if math.isnan(c[0]) else f"{c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}]"
+_fmt = page_cli.fmt
 
 
 def paired(a: list[float], b: list[float]) -> tuple[float, float, float]:
@@ -127,8 +126,7 @@ def verdict(data: dict[str, dict[str, Any]]) -> tuple[str, str]:
     reasons = [f"odNEAT's free speed rises by {_fmt(rise)} (end - start, paired by seed)"]
     for arm in ("pgta", "medea"):
         d = paired(end, data[arm][SCORE][1])
-        side = "above" if d[1] > 0 else ("below" if d[2] < 0 else "level with")
-        reasons.append(f"odNEAT end - {LABEL[arm]} end {_fmt(d)} ({side})")
+        reasons.append(f"odNEAT end - {LABEL[arm]} end {_fmt(d)} ({page_cli.side(d)})")
     hid = mean_ci(data["odneat"]["odneat_hidden"][1])
     con = mean_ci(data["odneat"]["odneat_connections"][1])
     reasons.append(
@@ -180,6 +178,8 @@ def figure(data: dict[str, dict[str, Any]], path: Path) -> None:
 def page(data: dict[str, dict[str, Any]], seeds: int, quick: bool, fig_name: str) -> str:
     """The markdown of docs/odneat.md."""
     short, reasons = verdict(data)
+    if quick:
+        short = page_cli.NO_VERDICT
     size = {**FIXED, **(QUICK if quick else {})}
     n_done = min(len(data[a]["runs"]) for a in ARMS)
     start, end = data["odneat"][SCORE]
@@ -243,8 +243,11 @@ def page(data: dict[str, dict[str, Any]], seeds: int, quick: bool, fig_name: str
     for m, label in SIZES.items():
         s, e = data["odneat"][m]
         lines.append(f"| {label} (mean per robot) | {_fmt(mean_ci(s))} | {_fmt(mean_ci(e))} |")
-    lines += ["", f"![free speed per arm and odNEAT's network size](figures/{fig_name})", ""]
+    caption = "free speed per arm, and the enabled connections of odNEAT's networks"
+    lines += ["", f"![{caption}](figures/{fig_name})", ""]
     lines += FIDELITY
+    if quick:
+        lines.insert(2, page_cli.SMOKE)
     return "\n".join(lines)
 
 

@@ -868,11 +868,12 @@ condition, whose three runs are replicates 0 to 2 of the sweep). With them every
 the 10 populations ends with between 0.36 and 0.81 of its robots near the lamp, mean 0.60
 [0.51, 0.70], about twice the Braitenberg vehicle and three times populations without
 exchange, whose random controllers stay where they started. With PGTA's published rules
-the seeds differ far more: in the previous regeneration (10 seeds) 3 populations ended
-with 85 % of their robots at the lamp, 5 between 30 and 65 %, and one collapsed, its
-robots' virtual energy all at 0, so none sent again (the absorbing state the send floor
-removes); a floor alone (k 1, floor 0.1) gave 0.62 [0.42, 0.83]. The exponent makes a
-robot at the lamp (energy near 1) keep its genes; the floor keeps genes moving when every
+the seeds differ far more: the three runs in the table above ended with 0.20, 0.31 and
+0.88 of their robots near the lamp, and an earlier regeneration's ten ranged from three
+with 85 % of their robots at the lamp to one that collapsed, its robots' virtual energy all at 0, so
+none sent again (the absorbing state the send floor removes); a floor alone (k 1, floor
+0.1) gave 0.62 [0.42, 0.83]. The exponent makes a robot at the lamp (energy near 1) keep
+its genes; the floor keeps genes moving when every
 energy is 0. The vehicle finds the lamp at once but, with 20 robots crowding it, is
 pushed off again: "comparable to hand-designed" depends on how many robots share the
 lamp.
@@ -1376,12 +1377,16 @@ def _fmt(m: float, lo: float, hi: float) -> str:
     if math.isnan(m):
         return "n/a"
     digits = 3 if abs(m) < 10 else 1
+    if math.isnan(lo) or math.isnan(hi):
+        return f"{m:.{digits}f} (one value: no interval)"
     return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def _blocks(rows: list[dict[str, float]], k: int) -> list[dict[str, float]]:
     """Rows averaged over consecutive blocks of ``k`` (a short last block dropped), each
-    at its last row's step and time."""
+    at its last row's step and time. A run too short for two blocks (a shortened
+    regeneration) is averaged over half its rows at most, so its curve is not empty."""
+    k = min(k, len(rows) // 2)
     if k <= 1:
         return rows
     out = []
@@ -1809,6 +1814,16 @@ def _paired_and_frozen(dv, ex, condition, rises, validation, col):
     return text, d[1] > 0 and e[1] > b[2]
 
 
+def _no_clear_rise(what: str, dv: dict, condition: str, metric: str) -> str:
+    """Why ``what`` does not count as rising (its start and end intervals overlap), saying
+    so when the rise paired by seed is above 0 all the same, so that the verdict does not
+    read against the paired interval in the number beside it."""
+    p = dv.get(f"rise of {metric}", {}).get(condition)
+    if p is not None and p[1][1] > 0:
+        return f"{what}: start and end intervals overlap, though the paired rise is above 0"
+    return f"{what} does not rise clearly"
+
+
 def _judge_stations(condition: str = "mEDEA", validation: str = "validation"):
     """Item 2's bars for survival condition ``condition`` (``ex[validation]`` its frozen
     genomes): on-station fraction and time alive (all robots) rise, first tenth to last,
@@ -1835,9 +1850,9 @@ def _judge_stations(condition: str = "mEDEA", validation: str = "validation"):
             )
         why = []
         if not rises[0]:
-            why.append("on-station fraction does not rise clearly")
+            why.append(_no_clear_rise("on-station fraction", dv, condition, SURVIVAL_RISES[0]))
         if not rises[1]:
-            why.append("time alive does not rise clearly")
+            why.append(_no_clear_rise("time alive", dv, condition, SURVIVAL_RISES[1]))
         if beats is False:
             why.append("frozen genomes not clearly better than random and the vehicle")
         alive_rises = a1[1] > a0[2]
@@ -1884,11 +1899,15 @@ def _judge_survival_food(st, dv, ex):
     why = []
     if not persists:
         why.append("populations do not reliably persist")
+    label = SURVIVAL_FOOD_LABEL
     if rises[0]:
         why.append("the harvest rate rises clearly")
     else:
-        why.append("the harvest rate does not rise clearly")
-    why.append("time alive rises clearly" if rises[1] else "time alive does not rise clearly")
+        why.append(_no_clear_rise("the harvest rate", dv, label, SURVIVAL_FOOD_RISES[0]))
+    if rises[1]:
+        why.append("time alive rises clearly")
+    else:
+        why.append(_no_clear_rise("time alive", dv, label, SURVIVAL_FOOD_RISES[1]))
     if beats is False:
         why.append("frozen genomes do not clearly outlive random ones and the vehicle")
     elif beats:
@@ -2219,15 +2238,24 @@ KEPT_ROW = " *(previous regeneration)*"
 BEST_OF = " (the best of "
 
 
+NO_VERDICT = "no verdict (a shortened regeneration)"
+
+
 def _grade(verdict: str) -> int:
-    """2 reproduced, 1 partly, 0 not reproduced or not run."""
+    """2 reproduced, 1 partly, 0 not reproduced, -1 not run or no verdict."""
+    if verdict in ("-", NO_VERDICT):
+        return -1
     return 2 if verdict.startswith("reproduced") else 1 if verdict.startswith("partly") else 0
 
 
 def _setting_rows(
-    results: dict[str, tuple], extra: dict[str, Any], old: dict[str, tuple[str, str]]
+    results: dict[str, tuple],
+    extra: dict[str, Any],
+    old: dict[str, tuple[str, str]],
+    shortened: bool = False,
 ) -> list[tuple[Claim, str, str, str]]:
-    """(claim, setting cell, our number, verdict) of every setting in CLAIMS."""
+    """(claim, setting cell, our number, verdict) of every setting in CLAIMS; runs
+    shorter or fewer than the published design get no verdict."""
     out = []
     for c in CLAIMS:
         if c.experiment in results:
@@ -2236,6 +2264,8 @@ def _setting_rows(
                 num, verdict = c.judge(st, dv, extra)
             except (KeyError, IndexError):
                 num, verdict = "incomplete runs", "-"
+            if shortened and verdict != "-":
+                verdict = NO_VERDICT
             out.append((c, c.setting, num, verdict))
         elif c.setting in old:
             out.append((c, c.setting + KEPT_ROW, *old[c.setting]))
@@ -2245,14 +2275,17 @@ def _setting_rows(
 
 
 def reproduction_table(
-    results: dict[str, tuple], extra: dict[str, Any], old: dict[str, tuple[str, str]] | None = None
+    results: dict[str, tuple],
+    extra: dict[str, Any],
+    old: dict[str, tuple[str, str]] | None = None,
+    shortened: bool = False,
 ) -> str:
     """The table at the top of results.md, one row per published claim, and the table of
     every setting of the claims we tested in more than one. A claim's row shows its
     setting of the highest verdict (the first of equals) and counts its settings; the
     rule is fixed, so a claim with many settings is not read from its best alone: the
     second table gives each one its own verdict."""
-    rows = _setting_rows(results, extra, old or {})
+    rows = _setting_rows(results, extra, old or {}, shortened)
     groups: dict[str, list[tuple[Claim, str, str, str]]] = {}
     for row in rows:
         groups.setdefault(row[0].claim, []).append(row)
@@ -2276,11 +2309,10 @@ def reproduction_table(
         _, setting, num, verdict = best
         if len(group) > 1:
             counts = [sum(_grade(r[3]) == g for r in group) for g in (2, 1, 0)]
-            said = ", ".join(
-                f"{n} {word}"
-                for n, word in zip(counts, ("reproduced", "partly", "not reproduced"), strict=True)
-                if n
-            )
+            counts.append(sum(r[3] == "-" for r in group))
+            counts.append(sum(r[3] == NO_VERDICT for r in group))
+            words = ("reproduced", "partly", "not reproduced", "not run", "no verdict")
+            said = ", ".join(f"{n} {word}" for n, word in zip(counts, words, strict=True) if n)
             verdict += f"{BEST_OF}{len(group)} settings: {said}; each in the next table)"
         lines.append(f"| {claim} | {setting} | {num} | {verdict} |")
     lines += [row for _, row in other_rows()]
@@ -2370,16 +2402,44 @@ Simulated time is `steps x run.dt` (0.1 s). All runs use default scenario sizes 
 """
 
 
+SHORTENED = """
+> **A shortened regeneration** (`{options}`): its numbers are a smoke test, not results,
+> and no setting gets a verdict (a verdict needs the published design: 10 seeds per
+> condition, each experiment at its own length). The settings column, the commands under
+> each section and the paragraphs between the tables describe the published design, not
+> these runs; a command gives these runs with{sets} added.
+"""
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--work", type=Path, default=ROOT / "sweeps" / "results")
-    p.add_argument("--only", action="append", choices=[e.name for e in EXPERIMENTS])
-    p.add_argument("--report-only", action="store_true")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=10,
+        help="replicates per condition (default 10; fewer gives no verdicts)",
+    )
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default 2)")
+    p.add_argument(
+        "--work",
+        type=Path,
+        default=ROOT / "sweeps" / "results",
+        help="folder of the sweeps (default sweeps/results; finished runs are not run again)",
+    )
+    p.add_argument(
+        "--only",
+        action="append",
+        choices=[e.name for e in EXPERIMENTS],
+        help="run this experiment only (repeatable); the page keeps the other sections",
+    )
+    p.add_argument(
+        "--report-only", action="store_true", help="run nothing; write the page from --work"
+    )
     p.add_argument("--docs", type=Path, default=DOCS, help="where results.md and figures/ go")
-    p.add_argument("--steps", type=int, help="override run.steps (quick checks only)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument(
+        "--steps", type=int, help="override run.steps (quick checks only: gives no verdicts)"
+    )
+    p.add_argument("--quiet", action="store_true", help="print only the page's path")
     p.add_argument("--no-validation", action="store_true", help="skip validating survival")
     p.add_argument(
         "--reuse",
@@ -2455,7 +2515,16 @@ def main(argv: list[str] | None = None) -> int:
             else ""
         ),
     )
-    table = reproduction_table(results, extra, _old_rows(a.docs / "results.md"))
+    shortened = a.seeds < 10 or a.steps is not None
+    if shortened:
+        text += SHORTENED.format(
+            options=" ".join(
+                [f"--seeds {a.seeds}"] + ([f"--steps {a.steps}"] if a.steps is not None else [])
+            ),
+            sets=f" `--seeds {a.seeds}`"
+            + (f" and `--set run.steps={a.steps}`" if a.steps is not None else ""),
+        )
+    table = reproduction_table(results, extra, _old_rows(a.docs / "results.md"), shortened)
     (a.docs / "results.md").write_text(text + "\n" + table + "\n" + "\n".join(sections))
     print(f"wrote {a.docs / 'results.md'} and {len(figures)} figures")
     return 0

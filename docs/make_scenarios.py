@@ -6,6 +6,7 @@ tests/test_scenarios.py fails when the committed page is out of date.
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -57,9 +58,21 @@ def _toml(v: object) -> str:
     return str(v)
 
 
-if __name__ == "__main__":
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="write nothing; exit 1 if docs/scenarios.md is out of date",
+    )
+    a = p.parse_args(argv)
     text = render()
-    if "--check" in sys.argv:
-        sys.exit(0 if OUT.read_text() == text else 1)
+    if a.check:
+        return 0 if OUT.read_text() == text else 1
     OUT.write_text(text)
     print(f"wrote {OUT}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

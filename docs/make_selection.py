@@ -26,6 +26,7 @@ changes the number of seeds.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import sys
@@ -116,8 +117,7 @@ def _window(rows: list[dict[str, float]], metric: str, head: bool) -> float:
     return float(np.nanmean([r.get(metric, math.nan) for r in part]))
 
 
-def _fmt(c: tuple[float, float, float]) -> str:
-    return "n/a" if math.isnan(c[0]) else f"{c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}]"
+_fmt = page_cli.fmt
 
 
 def collect(work: Path) -> dict[str, dict[str, Any]]:
@@ -143,6 +143,16 @@ def paired(a: list[float], b: list[float]) -> tuple[float, float, float]:
     return mean_ci([a[i] - b[i] for i in range(n)])
 
 
+def _order(means: dict[str, float]) -> str:
+    """The selections by end mean, lowest first: ``<`` between means that differ at the
+    printed precision, ``=`` between those that do not."""
+    ranked = sorted(SELECTIONS, key=lambda s: means[s])
+    text = ranked[0]
+    for a, b in itertools.pairwise(ranked):
+        text += (" = " if f"{means[a]:.3f}" == f"{means[b]:.3f}" else " < ") + b
+    return text
+
+
 def verdict(data: dict[str, dict[str, Any]]) -> tuple[str, str]:
     """(short verdict, reasons) against the paper's claim, from the intervals."""
     gains, reasons, up = {}, [], {}
@@ -154,10 +164,13 @@ def verdict(data: dict[str, dict[str, Any]]) -> tuple[str, str]:
         up[task] = d[1] > 0
         base = abs(means["random"]) or math.nan
         gains[task] = (means["best"] - means["random"]) / base
-        order = " < ".join(s for s in sorted(SELECTIONS, key=lambda s: means[s]))
+        where = {"above": "above 0", "no interval": "no interval"}.get(
+            page_cli.side(d), "includes 0"
+        )
+        gain = "n/a" if math.isnan(gains[task]) else f"{gains[task]:+.0%}"
         reasons.append(
-            f"{task}: best - random {_fmt(d)} ({'above 0' if up[task] else 'includes 0'}), "
-            f"relative gain {gains[task]:+.0%}; end means in order {order}"
+            f"{task}: best - random {_fmt(d)} ({where}), relative gain {gain}; "
+            f"end means in order {_order(means)}"
         )
     more_in_foraging = gains["foraging"] > gains["navigation"]
     reasons.append(
@@ -224,6 +237,8 @@ def figure(data: dict[str, dict[str, Any]], path: Path) -> None:
 def page(data: dict[str, dict[str, Any]], seeds: int, quick: bool, fig_name: str) -> str:
     """The markdown of docs/selection.md."""
     short, reasons = verdict(data)
+    if quick:
+        short = page_cli.NO_VERDICT
     eff = {t: {**s["fixed"], **(s["quick"] if quick else {})} for t, s in TASKS.items()}
     nav, fora = eff["navigation"], eff["foraging"]
     n_done = {t: min(len(data[t][s]["runs"]) for s in SELECTIONS) for t in TASKS}
@@ -304,6 +319,8 @@ def page(data: dict[str, dict[str, Any]], seeds: int, quick: bool, fig_name: str
         lines.append("")
     lines += [f"![score over time per selection](figures/{fig_name})", ""]
     lines += FIDELITY
+    if quick:
+        lines.insert(2, page_cli.SMOKE)
     return "\n".join(lines)
 
 

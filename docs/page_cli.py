@@ -10,12 +10,36 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 DOCS = Path(__file__).resolve().parent
 NOTES = "<!-- notes: hand-written, kept when the page is regenerated -->"
+SMOKE = (
+    "**Quick mode: a smoke test, not a result.** Two seeds of short, small runs show that "
+    "the script works; its numbers are not the published design's and get no verdict.\n"
+)
+NO_VERDICT = "no verdict (quick mode, a smoke test)"
+
+
+def fmt(c: tuple[float, float, float], d: int = 3) -> str:
+    """A mean with its 95 % interval, ``n/a`` without a mean, and "one value: no interval"
+    where a single value has none (``mean_ci`` gives NaN bounds)."""
+    if math.isnan(c[0]):
+        return "n/a"
+    if math.isnan(c[1]) or math.isnan(c[2]):
+        return f"{c[0]:.{d}f} (one value: no interval)"
+    return f"{c[0]:.{d}f} [{c[1]:.{d}f}, {c[2]:.{d}f}]"
+
+
+def side(d: tuple[float, float, float]) -> str:
+    """Where an interval of a difference lies: above, below or level with 0, or "no
+    interval" (one value, or none)."""
+    if math.isnan(d[1]) or math.isnan(d[2]):
+        return "no interval"
+    return "above" if d[1] > 0 else ("below" if d[2] < 0 else "level with")
 
 
 def parser(doc: str, name: str, per: str, work: str) -> argparse.ArgumentParser:
@@ -24,7 +48,12 @@ def parser(doc: str, name: str, per: str, work: str) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 seeds of short small runs")
     ap.add_argument("--seeds", type=int, default=None, help=f"seeds per {per} (default 10)")
-    ap.add_argument("--work", type=Path, default=None, help=f"runs folder (default {work})")
+    ap.add_argument(
+        "--work",
+        type=Path,
+        default=None,
+        help=f"runs folder (default {work}; with --quick a temporary folder, deleted after)",
+    )
     ap.add_argument(
         "--out",
         type=Path,

@@ -45,6 +45,19 @@ def test_make_results_runs_sweeps_and_writes_tables_and_figures(tmp_path):
         assert row + " | 2 |" in text
     assert (docs / "figures" / "phototaxis-mean_performance.png").stat().st_size > 10_000
     assert len(list((work / "phototaxis").glob("*/runs/*/summary.json"))) == 8
+    # 2 seeds of 300 steps are a smoke test: the page says so and judges nothing it ran
+    assert "> **A shortened regeneration** (`--seeds 2 --steps 300`)" in text
+    mr = _make_results()
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and ln.count(" | ") == 3]
+    for claim in mr.CLAIMS:
+        verdicts = [ln.rsplit(" | ", 1)[1] for ln in rows if f"| {claim.setting} |" in ln]
+        if claim.experiment == "phototaxis":
+            assert verdicts and all(v.startswith(mr.NO_VERDICT) for v in verdicts), verdicts
+        else:  # not run: no verdict of its own, and not counted as "not reproduced"
+            assert all(v.startswith("- ") for v in verdicts), verdicts
+    assert "not run in this regeneration" in text
+    assert "(the best of 2 settings: 1 not run, 1 no verdict; each in the next table)" in text
+    assert "8 not run; each in the next table" in text  # box pushing: not "not reproduced"
     # again: every run is found finished and skipped, and the report is the same
     r2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
     assert r2.returncode == 0, r2.stderr
@@ -117,6 +130,15 @@ def test_survival_food_verdict_follows_the_bars():
     assert verdict.startswith("reproduced") and "frozen time alive 30.0" in num
     _, verdict = mr._judge_survival_food(stats(flat, up), {}, {"validation_food": val})
     assert verdict.startswith("partly") and "harvest rate does not rise clearly" in verdict
+    # overlapping start and end intervals, but paired by seed the rise is above 0: the
+    # verdict says both, so that it does not read against the paired number beside it
+    dv = {f"rise of {mr.SURVIVAL_FOOD_RISES[0]}": {label: (None, (0.2, 0.05, 0.35))}}
+    num, verdict = mr._judge_survival_food(stats(flat, up), dv, {"validation_food": val})
+    assert "paired rises 0.200 [0.050, 0.350]" not in num  # only one of the two is given
+    assert (
+        "the harvest rate: start and end intervals overlap, though the paired rise is above 0"
+        in verdict
+    )
     worse = {**val, "evolved - random": (nan, (2.0, -1.0, 5.0))}
     _, verdict = mr._judge_survival_food(stats(up, up), {}, {"validation_food": worse})
     assert verdict.startswith("partly") and "do not clearly outlive" in verdict

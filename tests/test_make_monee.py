@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 import pytest
@@ -25,6 +26,12 @@ def test_quick_mode_writes_the_page_the_rows_and_the_figure(tmp_path, monkeypatc
     assert mm.main(["--quick", "--work", str(work), "--out", str(out)]) == 0
     text = out.read_text()
     assert text.count("(Haasdijk, Bredeche & Eiben, PLoS ONE 2014)") == 1
+    # two seeds of short runs: said to be a smoke test, and judged nothing
+    assert "**Quick mode: a smoke test, not a result.**" in text
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and "(source)" not in ln]
+    claims = [ln for ln in rows if ln.count(" | ") == 3 and ("20" in ln or "(same)" in ln)]
+    assert claims and all(ln.endswith("| no verdict (quick mode, a smoke test) |") for ln in claims)
+    assert not re.search(r"\bnan\b", text)  # an interval of one value is said in words
     assert "foraging, 12 robots, red 5 / green 25 items per 20 robots, 600 steps" in text
     for name in ("MONEE (market)", "MONEE without market", "mEDEA (no task selection)"):
         assert text.count(f"| {name} | 2 |") == 3  # one table per setting

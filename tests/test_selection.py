@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 import pytest
@@ -26,6 +27,12 @@ def test_quick_mode_writes_the_page_the_row_and_the_figure(tmp_path):
     assert ms.main(["--quick", "--work", str(work), "--out", str(out)]) == 0
     text = out.read_text()
     assert "| claim (source) | our setting | our number | verdict |" in text
+    # two seeds of short runs: said to be a smoke test, and judged nothing
+    assert "**Quick mode: a smoke test, not a result.**" in text
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and "(source)" not in ln]
+    claims = [ln for ln in rows if ln.count(" | ") == 3 and ("20" in ln or "(same)" in ln)]
+    assert claims and all(ln.endswith("| no verdict (quick mode, a smoke test) |") for ln in claims)
+    assert not re.search(r"\bnan\b", text)  # an interval of one value is said in words
     assert "navigation 4 robots x 600 steps, foraging 6 robots x 600 steps, 2 / 2 seeds" in text
     for sel in ("random (mEDEA)", "binary tournament", "rank", "best"):
         assert f"| {sel} | 2 |" in text
