@@ -67,6 +67,8 @@ class Controller:
         n = len(self.inputs)
         self.scale = _per_input(input_scale, doc["input_scale"], n, "input_scale")
         self.offset = _per_input(input_offset, doc["input_offset"], n, "input_offset")
+        if not all(x != 0 for x in self.scale):
+            raise ValueError("input_scale needs non-zero values (a reading is divided by it)")
         self.output_scale = float(output_scale if output_scale is not None else doc["output_scale"])
         self.params = doc.get("params", {})
         self.reset()

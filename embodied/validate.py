@@ -225,7 +225,16 @@ def validate(
     for n in robots:
         conds.append(("alone" if n == 1 else f"{n} robots", {"set": {"robots.count": n}}))
     for v in variants:
-        conds.append((f"variant {v}", {"set": parse_set([v])}))
+        try:
+            conds.append((f"variant {v}", {"set": parse_set([v])}))
+        except ConfigError as exc:
+            raise ConfigError("--variant", v, exc.allowed) from None
+    if not conds:
+        raise ConfigError(
+            "--noise",
+            ",".join(map(str, noise)),
+            "at least one condition: a noise scale, --ir-model, --robots or --variant",
+        )
     score, higher = run.scenario.score_for(base)
     rows: list[dict[str, Any]] = []
     sets = [(label, genomes, False)]
@@ -453,7 +462,11 @@ def validate_main(argv: Sequence[str]) -> int:
         "folder", metavar="RUN_DIR", type=path_arg, help="a finished or checkpointed run folder"
     )
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--robot", type=int, help="give this robot's genome to every robot")
+    g.add_argument(
+        "--robot",
+        type=int,
+        help="give this robot's genome to every robot (default: each robot keeps its own)",
+    )
     g.add_argument("--lineage", action="store_true", help="use the most common lineage")
     p.add_argument(
         "--trials", type=int, default=5, help="seeds per condition and genome set (default 5)"
@@ -461,13 +474,17 @@ def validate_main(argv: Sequence[str]) -> int:
     p.add_argument(
         "--noise", default="1", help="noise scales, e.g. 0,1,2 (default 1: the run's noise)"
     )
-    p.add_argument("--ir-model", default="", help="other IR models, e.g. table,enki")
+    p.add_argument(
+        "--ir-model", default="", help="other IR models, e.g. table,enki (default: none)"
+    )
     p.add_argument(
         "--table",
         help="lookup table for --ir-model table (default: the real Khepera tables shipped "
         "in embodied/data/khepera-ir)",
     )
-    p.add_argument("--robots", default="", help="robot counts, e.g. 1,20 (1: alone)")
+    p.add_argument(
+        "--robots", default="", help="other robot counts, e.g. 1,20 (1: alone; default: none)"
+    )
     p.add_argument(
         "--variant",
         action="append",
@@ -498,8 +515,11 @@ def validate_main(argv: Sequence[str]) -> int:
         if a.trials < 1:
             raise ConfigError("--trials", a.trials, "an integer >= 1")
         noise = _numbers("--noise", a.noise, float, "non-negative scales, e.g. 0,1,2")
-        if any(not x >= 0 for x in noise):
-            raise ConfigError("--noise", a.noise, "non-negative scales, e.g. 0,1,2")
+        if any(not 0 <= x < math.inf for x in noise):
+            raise ConfigError("--noise", a.noise, "finite non-negative scales, e.g. 0,1,2")
+        ir_models = [m for m in a.ir_model.split(",") if m]
+        if a.table and "table" not in ir_models:
+            raise ConfigError("--table", a.table, "used with --ir-model table")
         robots = _numbers("--robots", a.robots, int, "robot counts >= 1, e.g. 1,20")
         if any(x < 1 for x in robots):
             raise ConfigError("--robots", a.robots, "robot counts >= 1, e.g. 1,20")
@@ -509,7 +529,7 @@ def validate_main(argv: Sequence[str]) -> int:
             robot=a.robot,
             trials=a.trials,
             noise=noise,
-            ir_models=[m for m in a.ir_model.split(",") if m],
+            ir_models=ir_models,
             table=a.table,
             robots=robots,
             variants=a.variant,

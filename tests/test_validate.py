@@ -181,6 +181,8 @@ def test_an_exported_controller_takes_one_scale_for_every_input_or_one_per_input
     assert one.step(raw) != mod.load(str(out / "controller.json")).step(raw)
     with pytest.raises(ValueError, match=f"input_scale needs {n} values, one per input"):
         mod.load(str(out / "controller.json"), input_scale=[1.0] * (n - 1))
+    with pytest.raises(ValueError, match="input_scale needs non-zero values"):
+        mod.load(str(out / "controller.json"), input_scale=0)
 
 
 def test_bad_input_exits_2(tmp_path, capsys):
@@ -218,6 +220,10 @@ def test_a_refused_condition_or_folder_stops_validate_before_any_trial(tmp_path,
         (["--out", "/proc/x/v"], "error: --out = '/proc/x/v': a folder that can be created"),
         (["--out", str(tmp_path / "a" / "b"), "--ir-model", "foo"], "sensors.ir.model = 'foo'"),
         (["--steps", "0"], "error: --steps = 0: an integer >= 1"),
+        (["--noise", ""], "error: --noise = '': at least one condition"),  # was a traceback
+        (["--noise", "inf"], "error: --noise = 'inf': finite non-negative scales"),
+        (["--table", str(run / "config.json")], "error: --table = "),  # silently unused
+        (["--variant", "noequals"], "error: --variant = 'noequals': key=value"),  # said --set
     ]
     for args, start in cases:
         assert validate_main([*base, *args]) == 2
