@@ -102,6 +102,30 @@ def table_files(table_file: str, table_cylinder_file: str) -> tuple[str, str]:
     return table_file, table_cylinder_file or table_file
 
 
+def ir_tables(cfg: Config) -> tuple[IRTable, IRTable]:
+    """The (wall, round object) lookup tables of ``sensors.ir`` (model ``table``), read
+    and checked against the robot's IR sensors.
+
+    Raises:
+        ConfigError: a table cannot be read, or does not fit the sensors or the other table.
+    """
+    ir = cfg.sensors.ir
+    n_ir = len(cfg.robot.ir_angles)
+    wall_file, cyl_file = table_files(ir.table_file, ir.table_cylinder_file)
+    wall = load_table(wall_file, "sensors.ir.table_file")
+    cyl = load_table(cyl_file, "sensors.ir.table_cylinder_file") if cyl_file != wall_file else wall
+    for key, t in (("sensors.ir.table_file", wall), ("sensors.ir.table_cylinder_file", cyl)):
+        if t.values.shape[0] != n_ir:
+            raise ConfigError(
+                key,
+                t.values.shape[0],
+                f"a table with one column per IR sensor of robot.ir_angles ({n_ir})",
+            )
+        if (t.d0, t.step, t.values.shape[2]) != (wall.d0, wall.step, wall.values.shape[2]):
+            raise ConfigError(key, str(ir.table_cylinder_file), "the same distances as table_file")
+    return wall, cyl
+
+
 def station_sensor(
     pos: np.ndarray, heading_cs: np.ndarray, centres: np.ndarray, reach: float
 ) -> np.ndarray:
@@ -391,31 +415,7 @@ class Sensors:
         self.wall_table: IRTable | None = None
         self.cyl_table: IRTable | None = None
         if ir.model == "table":
-            wall_file, cyl_file = table_files(ir.table_file, ir.table_cylinder_file)
-            self.wall_table = load_table(wall_file, "sensors.ir.table_file")
-            self.cyl_table = (
-                load_table(cyl_file, "sensors.ir.table_cylinder_file")
-                if cyl_file != wall_file
-                else self.wall_table
-            )
-            for key, t in (
-                ("sensors.ir.table_file", self.wall_table),
-                ("sensors.ir.table_cylinder_file", self.cyl_table),
-            ):
-                if t.values.shape[0] != self.n_ir:
-                    raise ConfigError(
-                        key,
-                        t.values.shape[0],
-                        f"a table with one column per IR sensor of robot.ir_angles ({self.n_ir})",
-                    )
-                if (t.d0, t.step, t.values.shape[2]) != (
-                    self.wall_table.d0,
-                    self.wall_table.step,
-                    self.wall_table.values.shape[2],
-                ):
-                    raise ConfigError(
-                        key, str(ir.table_cylinder_file), "the same distances as table_file"
-                    )
+            self.wall_table, self.cyl_table = ir_tables(cfg)
         # the kernel takes table arguments whatever the model (empty ones without a table)
         self._model_code = IR_MODELS[ir.model]
         none = IRTable(np.zeros((0, 0, 0)), 0.0, 1.0)

@@ -188,10 +188,13 @@ def _validate(plan: Plan, scenario: Any) -> None:
     """Every condition's configuration is valid, and batchable if the plan batches
     (raises ConfigError before any run)."""
     from embodied.batch import check_batchable
+    from embodied.sensors import ir_tables
 
     for cond in plan["conditions"]:
         cfg = scenario.config({**plan["fixed"], **cond})
         scenario.build_arena(cfg)
+        if cfg.sensors.ir.model == "table":
+            ir_tables(cfg)  # a table that cannot be read fails every run
         if plan.get("batch", 1) > 1:
             check_batchable(scenario, [cfg] * plan["batch"])
 
@@ -566,7 +569,12 @@ def _check_folder(out: Path, plan: Plan, force: bool) -> None:
                 "different sweep.json; use --force to replace it)",
             )
     elif any(f.name != LOCK_NAME for f in out.iterdir()) and not force:
-        raise ConfigError("--out", str(out), "an empty or new folder, or a sweep folder")
+        raise ConfigError(
+            "--out",
+            str(out),
+            "an empty or new folder, or a sweep folder (use --force to run the sweep here "
+            "beside what it holds)",
+        )
 
 
 def _run_sweep_locked(
@@ -1018,14 +1026,15 @@ def sweep_main(argv: Sequence[str]) -> int:
     p.add_argument(
         "--file",
         metavar="SWEEP.toml",
+        type=path_arg,
         help="TOML sweep file: [grid] of lists (dotted keys or nested tables), optional "
         "[set] of fixed keys, seeds, sweep_seed (see README)",
     )
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="a key fixed for every run"
     )
-    p.add_argument("--steps", type=int, help="run.steps of every run")
-    p.add_argument("--robots", type=int, help="robots.count of every run")
+    p.add_argument("--steps", type=int, help="run.steps of every run (default: the scenario's)")
+    p.add_argument("--robots", type=int, help="robots.count of every run (default: the scenario's)")
     p.add_argument("--sweep-seed", type=int, help="root of the runs' seeds (default 0)")
     p.add_argument("--out", type=path_arg, required=True, help="sweep folder")
     p.add_argument("--workers", type=int, help="local worker processes (default: cores)")
@@ -1035,7 +1044,7 @@ def sweep_main(argv: Sequence[str]) -> int:
         default=1,
         metavar="K",
         help="run each condition's replicates K at a time as one world (one process per "
-        "batch; K divides --seeds; see README)",
+        "batch; K divides --seeds; default 1; see README)",
     )
     p.add_argument(
         "--backend",
@@ -1044,7 +1053,9 @@ def sweep_main(argv: Sequence[str]) -> int:
         help="local worker processes, or a Ray cluster (pip install 'embodied[ray]'; "
         "default local)",
     )
-    p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
+    p.add_argument(
+        "--address", help="with --backend ray: the cluster's address (default: start a local Ray)"
+    )
     p.add_argument("--force", action="store_true", help="replace a different sweep in --out")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     a = p.parse_args(list(argv))
@@ -1055,6 +1066,10 @@ def sweep_main(argv: Sequence[str]) -> int:
             raise ConfigError("--workers", a.workers, "an integer >= 1")
         if a.batch < 1:
             raise ConfigError("--batch", a.batch, "an integer >= 1")
+        if a.steps is not None and a.steps < 1:
+            raise ConfigError("--steps", a.steps, "an integer >= 1 (steps of every run)")
+        if a.address is not None and a.backend != "ray":
+            raise ConfigError("--address", a.address, "used with --backend ray only")
         if a.batch > 1 and a.backend != "local":
             raise ConfigError("--batch", a.batch, "1 with --backend ray (batches run locally)")
         sc = get_scenario(a.scenario)

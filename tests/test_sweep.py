@@ -397,6 +397,26 @@ def test_a_folder_a_sweep_refuses_keeps_what_it_held_and_gains_no_lock_file(tmp_
     assert json.loads((tmp_path / "f2" / "sweep.json").read_text())["scenario"] == "phototaxis"
 
 
+def test_a_sweep_no_run_of_which_could_start_is_refused_before_its_folder(tmp_path, capsys):
+    """An IR table that cannot be read failed every run after the sweep folder was made
+    (exit 1, a sweep.json, a lock, failed runs); --steps 0 ran empty runs and reported
+    nan; --address without --backend ray was ignored. Each is now one line, nothing made."""
+    base = ["phototaxis", "--seeds", "1", "--steps", "10", "--quiet"]
+    cases = [
+        (
+            ["--set", "sensors.ir.model=table", "--set", f"sensors.ir.table_file={tmp_path}/no"],
+            "error: sensors.ir.table_file = ",
+        ),
+        (["--steps", "0"], "error: --steps = 0: an integer >= 1"),
+        (["--address", "1.2.3.4:1"], "error: --address = '1.2.3.4:1': used with --backend ray"),
+    ]
+    for args, start in cases:
+        assert sweep_main([*base, *args, "--out", str(tmp_path / "s")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(start), err
+        assert not (tmp_path / "s").exists()
+
+
 def test_progress_in_a_log_prints_a_line_only_when_counts_change(capsys):
     from embodied.sweep import _Progress
 
