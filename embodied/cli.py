@@ -70,7 +70,9 @@ def _add_run_options(p: argparse.ArgumentParser, defaults: Config | None = None)
         metavar="DIR",
         help="run folder (default runs/<scenario>-<date>-<time>-s<seed>)",
     )
-    g.add_argument("--config", metavar="FILE.toml", help="TOML file of configuration keys")
+    g.add_argument(
+        "--config", metavar="FILE.toml", type=path_arg, help="TOML file of configuration keys"
+    )
     g.add_argument(
         "--set",
         action="append",
@@ -145,7 +147,7 @@ def _resume_config(scenario, args: argparse.Namespace, flat: dict) -> Config:
         key = next(iter(extra), "--config")
         raise ConfigError(
             key,
-            extra.get(key, args.config),
+            extra.get(key, str(args.config)),
             "not changeable when resuming (only --steps may extend a run)",
         )
     cfg = build_config(data=doc["config"], task_type=scenario.task)
@@ -260,10 +262,11 @@ def _main(argv: Sequence[str] | None = None) -> int:
         "export": "export one robot's controller for a real robot",
     }
     if not argv or argv[0] in ("-h", "--help"):
-        print("usage: embodied <command> [options]\n\ncommands:")
+        out = sys.stdout if argv else sys.stderr  # a bare `embodied` is an error
+        print("usage: embodied <command> [options]\n\ncommands:", file=out)
         for k, v in commands.items():
-            print(f"  {k:9s} {v}")
-        print("\n--version: the package's version")
+            print(f"  {k:9s} {v}", file=out)
+        print("\n--version: the package's version", file=out)
         return 0 if argv else 2
     if argv[0] == "--version":
         print(f"embodied {__version__}")

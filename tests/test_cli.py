@@ -147,6 +147,8 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
         ["run", "phototaxis", "--out", ""],
         ["run", "phototaxis", "--rrd", ""],
         ["run", "phototaxis", "--resume", ""],
+        ["run", "phototaxis", "--config", ""],
+        ["sweep", "phototaxis", "--out", "OUT", "--file", ""],
         ["sweep", "phototaxis", "--out", ""],
         ["sweep", "phototaxis", "--out", "OUT", "--bogus"],
         ["report", ""],
@@ -258,6 +260,9 @@ def test_help_states_the_defaults_and_list_and_version_take_no_stray_options(cap
     assert capsys.readouterr().out.startswith("usage: embodied list")
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"embodied {__version__}"
+    assert main([]) == 2  # a bare `embodied` is an error: its usage goes to stderr
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith("usage: embodied <command>")
 
 
 def test_rrd_and_no_rrd_together_are_refused_before_work(tmp_path, capsys):

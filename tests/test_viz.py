@@ -321,6 +321,12 @@ def test_snapshot_refuses_a_step_outside_the_recording(tmp_path, capsys):
     png = tmp_path / "x.png"
     assert view_main([str(tmp_path / "run"), "--png", str(png), "--step", "-1"]) == 2
     assert "--step" in capsys.readouterr().err
+    # a target no PNG can be written to is refused before rendering (a traceback after)
+    for target, why in ((tmp_path, "a file name, not a folder's"), ("/proc/x.png", "written")):
+        assert view_main([str(tmp_path / "run"), "--png", str(target)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"error: --png = '{target}'") and why in err[0]
+    assert not png.exists()
     code = view_main([str(tmp_path / "run"), "--png", str(png), "--step", "999999"])
     err = capsys.readouterr().err
     if code == 2 and "--png:" in err:

@@ -159,7 +159,8 @@ def view_main(argv: Sequence[str]) -> int:
     p.add_argument(
         "--view",
         default="all",
-        help="snapshot one view: arena, performance, ... (its part of a --size window)",
+        help="snapshot one view: arena, performance, ... (its part of a --size window; "
+        "default all: the whole viewer)",
     )
     p.add_argument("--serve", action="store_true", help="serve the web viewer on 127.0.0.1")
     a = p.parse_args(list(argv))
@@ -168,6 +169,23 @@ def view_main(argv: Sequence[str]) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse ``path`` before the snapshot is rendered if no PNG can be written there (a
+    folder, a folder that takes no files); the probe leaves nothing behind."""
+    if path.is_dir():
+        raise ConfigError("--png", str(path), "a file name, not a folder's")
+    existed = path.exists()
+    try:
+        with open(path, "ab"):
+            pass
+    except OSError as exc:
+        raise ConfigError(
+            "--png", str(path), f"a file that can be written ({exc.strerror})"
+        ) from None
+    if not existed:
+        path.unlink()
 
 
 def _view(a: argparse.Namespace) -> int:
@@ -193,6 +211,7 @@ def _view(a: argparse.Namespace) -> int:
             raise ConfigError("--step", a.step, "a step of the recording, 0 or more")
         if a.png.parent and not a.png.parent.is_dir():
             raise ConfigError("--png", str(a.png), "a file in an existing folder")
+        _check_writable(a.png)
         with stop_signals() as stopped:
             snapshot(a.run, a.png, a.step, (w, h), a.view)
             if stopped():
