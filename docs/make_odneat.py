@@ -123,10 +123,14 @@ def verdict(data: dict[str, dict[str, Any]]) -> tuple[str, str]:
     paper compares with rtNEAT and IM-(mu+1), which this project does not have)."""
     start, end = data["odneat"][SCORE]
     rise = paired(end, start)
-    reasons = [f"odNEAT's free speed rises by {_fmt(rise)} (end - start, paired by seed)"]
+    reasons = [f"odNEAT's free speed changes by {_fmt(rise)} (end - start, paired by seed)"]
     for arm in ("pgta", "medea"):
         d = paired(end, data[arm][SCORE][1])
-        reasons.append(f"odNEAT end - {LABEL[arm]} end {_fmt(d)} ({page_cli.side(d)})")
+        where = page_cli.side(d)
+        reasons.append(
+            f"odNEAT end - {LABEL[arm]} end {_fmt(d)}"
+            + ("" if where == "no interval" else f" ({where})")
+        )
     hid = mean_ci(data["odneat"]["odneat_hidden"][1])
     con = mean_ci(data["odneat"]["odneat_connections"][1])
     reasons.append(

@@ -2404,10 +2404,10 @@ Simulated time is `steps x run.dt` (0.1 s). All runs use default scenario sizes 
 
 SHORTENED = """
 > **A shortened regeneration** (`{options}`): its numbers are a smoke test, not results,
-> and no setting gets a verdict (a verdict needs the published design: 10 seeds per
-> condition, each experiment at its own length). The settings column, the commands under
-> each section and the paragraphs between the tables describe the published design, not
-> these runs; a command gives these runs with{sets} added.
+> and no setting it ran gets a verdict (a verdict needs the published design: 10 seeds per
+> condition, each experiment at its own length). The settings column and the paragraphs
+> between the tables describe the published design, not these runs{steps}. The rows taken
+> from docs/selection.md, docs/monee.md and docs/odneat.md keep those pages' own verdicts.
 """
 
 
@@ -2435,7 +2435,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--report-only", action="store_true", help="run nothing; write the page from --work"
     )
-    p.add_argument("--docs", type=Path, default=DOCS, help="where results.md and figures/ go")
+    p.add_argument(
+        "--docs",
+        type=Path,
+        default=DOCS,
+        help="where results.md and figures/ go (default docs/; a shortened regeneration "
+        "must name another folder)",
+    )
     p.add_argument(
         "--steps", type=int, help="override run.steps (quick checks only: gives no verdicts)"
     )
@@ -2448,6 +2454,12 @@ def main(argv: list[str] | None = None) -> int:
         "same run (scenario, seed, resolved configuration) instead of running them again",
     )
     a = p.parse_args(argv)
+    shortened = a.seeds < 10 or a.steps is not None
+    if shortened and a.docs.resolve() == DOCS.resolve():
+        p.error(
+            "a shortened regeneration (--seeds under 10, or --steps) is a smoke test: give "
+            "--docs FOLDER for its page, so that it does not replace the published docs/"
+        )
     chosen = [e for e in EXPERIMENTS if not a.only or e.name in a.only]
     if not a.report_only:
         for exp in chosen:
@@ -2511,18 +2523,21 @@ def main(argv: list[str] | None = None) -> int:
         + (
             f" in this regeneration; {kept} of {len(sections)} sections are kept from "
             "earlier ones, as each says"
-            if (kept := sum("*(Not re-run in this regeneration" in t for t in sections))
+            if (kept := sum(e not in shown and e.title in old for e in EXPERIMENTS))
             else ""
         ),
     )
-    shortened = a.seeds < 10 or a.steps is not None
     if shortened:
         text += SHORTENED.format(
             options=" ".join(
                 [f"--seeds {a.seeds}"] + ([f"--steps {a.steps}"] if a.steps is not None else [])
             ),
-            sets=f" `--seeds {a.seeds}`"
-            + (f" and `--set run.steps={a.steps}`" if a.steps is not None else ""),
+            steps=(
+                f"; the commands under each section give these runs with `--set "
+                f"run.steps={a.steps}` added"
+                if a.steps is not None
+                else ""
+            ),
         )
     table = reproduction_table(results, extra, _old_rows(a.docs / "results.md"), shortened)
     (a.docs / "results.md").write_text(text + "\n" + table + "\n" + "\n".join(sections))

@@ -164,12 +164,10 @@ def verdict(data: dict[str, dict[str, Any]]) -> tuple[str, str]:
         up[task] = d[1] > 0
         base = abs(means["random"]) or math.nan
         gains[task] = (means["best"] - means["random"]) / base
-        where = {"above": "above 0", "no interval": "no interval"}.get(
-            page_cli.side(d), "includes 0"
-        )
+        where = {"above": " (above 0)", "no interval": ""}.get(page_cli.side(d), " (includes 0)")
         gain = "n/a" if math.isnan(gains[task]) else f"{gains[task]:+.0%}"
         reasons.append(
-            f"{task}: best - random {_fmt(d)} ({where}), relative gain {gain}; "
+            f"{task}: best - random {_fmt(d)}{where}, relative gain {gain}; "
             f"end means in order {_order(means)}"
         )
     more_in_foraging = gains["foraging"] > gains["navigation"]

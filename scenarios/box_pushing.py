@@ -955,7 +955,8 @@ def ignored(cfg: Config, keys: list[str]) -> list[str]:
 
 SCENARIO = Scenario(
     name="box_pushing",
-    summary="push boxes along a corridor toward a light (Sprinkhuizen-Kuyper; Lee et al.)",
+    summary="robots paid for pushing boxes toward a light (Sprinkhuizen-Kuyper; Lee et al.); "
+    "it evolves in episodes that start over (docs/results.md)",
     arena=arena,
     reference_robots=6,
     task=Task,

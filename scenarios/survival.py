@@ -346,8 +346,8 @@ def ignored(cfg: Config, keys: list[str]) -> list[str]:
 
 SCENARIO = Scenario(
     name="survival",
-    summary="mEDEA with batteries and charging stations of limited capacity (that can run "
-    "empty), or food that is eaten and regrows (Bredeche 2010)",
+    summary="mEDEA with batteries and charging stations that serve few robots at once (and "
+    "can be set to run empty), or food that is eaten and regrows (Bredeche 2010)",
     arena=arena,
     reference_robots=40,
     task=Task,

@@ -101,6 +101,17 @@ def _make_results():
     return make_results
 
 
+def test_a_shortened_regeneration_may_not_replace_the_published_page(capsys):
+    mr = _make_results()
+    before = (ROOT / "docs" / "results.md").read_bytes()
+    for args in (["--seeds", "2"], ["--steps", "300"]):
+        with pytest.raises(SystemExit) as exc:
+            mr.main(["--only", "phototaxis", "--report-only", *args])
+        assert exc.value.code == 2
+        assert "give --docs FOLDER for its page" in capsys.readouterr().err
+    assert (ROOT / "docs" / "results.md").read_bytes() == before
+
+
 def test_survival_food_verdict_follows_the_bars():
     """The food row of the reproduction table: reproduced only when the harvest rate and
     the time alive both rise with intervals apart and frozen genomes outlive random ones
