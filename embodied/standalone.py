@@ -78,13 +78,19 @@ class Controller:
         self.state = [0.0] * int(self.doc.get("state_size", 0))
 
     def normalise(self, raw: list) -> list:
-        if len(raw) != len(self.inputs):
+        """Raw readings mapped to [0, 1]; a reading that is not a finite number is refused
+        (a sensor fault must not drive the wheels: NaN would be clipped to 0)."""
+        got = len(raw) if hasattr(raw, "__len__") else type(raw).__name__
+        if got != len(self.inputs):
             raise ValueError(
-                f"expected {len(self.inputs)} readings ({', '.join(self.inputs)}), got {len(raw)}"
+                f"expected a list of {len(self.inputs)} readings ({', '.join(self.inputs)}), "
+                f"got {got}"
             )
-        return [
-            min(1.0, max(0.0, (float(r) - o) / s)) for r, o, s in zip(raw, self.offset, self.scale)
-        ]
+        values = [float(r) for r in raw]
+        bad = [k for k, v in enumerate(values) if not math.isfinite(v)]
+        if bad:
+            raise ValueError(f"reading {bad[0]} ({self.inputs[bad[0]]}) is {values[bad[0]]}")
+        return [min(1.0, max(0.0, (v - o) / s)) for v, o, s in zip(values, self.offset, self.scale)]
 
     def command(self, x: list) -> tuple[float, float]:
         """Wheel commands in [-1, 1] for inputs already in [0, 1]."""

@@ -275,7 +275,7 @@ def validate(
     write_table(dest / "summary.csv", summary)
     plotted = _plot(dest / "validation.png", summary, score, label)
     if not quiet:
-        _print(summary, score, higher, dest, plotted)
+        _print(summary, score, higher, dest, plotted, steps)
     return summary
 
 
@@ -313,10 +313,13 @@ def _sd(v: np.ndarray) -> float:
 
 
 def _print(
-    summary: list[dict[str, Any]], score: str, higher: bool, dest: Path, plotted: bool
+    summary: list[dict[str, Any]], score: str, higher: bool, dest: Path, plotted: bool, steps: int
 ) -> None:
     worst = "worst" if higher else "worst (max)"
-    print(f"\n{score} ({'higher' if higher else 'lower'} is better), internal performance:")
+    print(
+        f"\n{score} ({'higher' if higher else 'lower'} is better), internal performance, "
+        f"over trials of {steps:,} steps:"
+    )
     for s in summary:
         print(
             f"  {s['genomes']:24s} {s['condition']:18s} f_avg {s[score + ':f_avg']:.4g}  "

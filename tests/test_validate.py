@@ -41,6 +41,13 @@ def test_validate_writes_rows_summary_and_plot(tmp_path):
     assert (run / "validation" / "validation.png").stat().st_size > 1000
 
 
+def test_validate_says_how_long_its_trials_are(tmp_path, capsys):
+    """The default length (the run's, at most 3,000 steps) is visible in the output."""
+    run = _run(tmp_path)  # 300 steps
+    assert validate_main([str(run), "--trials", "1", "--no-baseline"]) == 0
+    assert "over trials of 300 steps:" in capsys.readouterr().out
+
+
 def test_validate_one_robot_lineage_and_table_model(tmp_path, khepera_tables):
     run = _run(tmp_path)
     validate(
@@ -183,6 +190,12 @@ def test_an_exported_controller_takes_one_scale_for_every_input_or_one_per_input
         mod.load(str(out / "controller.json"), input_scale=[1.0] * (n - 1))
     with pytest.raises(ValueError, match="input_scale needs non-zero values"):
         mod.load(str(out / "controller.json"), input_scale=0)
+    with pytest.raises(ValueError, match=r"reading 2 \(.*\) is nan"):
+        one.step([*raw[:2], float("nan"), *raw[3:]])  # a sensor fault does not drive
+    with pytest.raises(ValueError, match=f"expected a list of {n} readings .*, got int"):
+        one.step(5)
+    one.reset(), each.reset()
+    assert one.step(tuple(raw)) == each.step(raw)
 
 
 def test_bad_input_exits_2(tmp_path, capsys):
