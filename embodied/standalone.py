@@ -8,7 +8,8 @@ On the robot::
     left, right = ctrl.step(raw_readings)   # one list of raw sensor readings, in order
 
 ``raw_readings`` follow ``controller.json``'s ``inputs`` order and units; each is mapped
-to the [0, 1] range the controller evolved with by ``(raw - offset) / scale``, clipped.
+to the [0, 1] range the controller evolved with by ``(raw - offset) / scale``, clipped;
+a reading that is not a finite number (a sensor fault) raises ``ValueError``.
 ``step`` returns wheel speeds in the robot's units (``output_scale`` times the command in
 [-1, 1]) and keeps recurrent state between calls; ``reset()`` clears it.
 
