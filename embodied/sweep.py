@@ -934,7 +934,7 @@ def _plots(
                 continue
             steps, _, ci, used = band
             label = _label(plan["conditions"][c]) + f" (n={used})"
-            ax.plot(steps, ci[:, 0], label=label)
+            ax.plot(steps, ci[:, 0], label=label, marker="o" if len(steps) < 2 else None)
             ax.fill_between(steps, ci[:, 1], ci[:, 2], alpha=0.2)
         ax.set_xlabel("step")
         ax.set_ylabel(name)

@@ -417,6 +417,26 @@ def test_a_sweep_no_run_of_which_could_start_is_refused_before_its_folder(tmp_pa
         assert not (tmp_path / "s").exists()
 
 
+def test_a_sweep_of_one_metrics_row_plots_its_point_as_a_marker(tmp_path, monkeypatch):
+    """A curve of one point is drawn with a marker: as a line it drew nothing."""
+    axes = pytest.importorskip("matplotlib.axes")
+    calls = []
+    plot = axes.Axes.plot
+
+    def spy(self, *args, **kwargs):
+        calls.append((len(args[0]) if args else 0, kwargs.get("marker")))
+        return plot(self, *args, **kwargs)
+
+    monkeypatch.setattr(axes.Axes, "plot", spy)
+    fixed = {"run.steps": 100, "robots.count": 3, "record.every": 100}
+    run_sweep(make_plan("phototaxis", {}, 2, 0, fixed), tmp_path / "s", workers=1, quiet=True)
+    assert calls and all(marker == "o" for n, marker in calls if n == 1)
+    calls.clear()
+    fixed["run.steps"] = 300
+    run_sweep(make_plan("phototaxis", {}, 2, 0, fixed), tmp_path / "t", workers=1, quiet=True)
+    assert calls and all(marker is None for _, marker in calls)
+
+
 def test_progress_in_a_log_prints_a_line_only_when_counts_change(capsys):
     from embodied.sweep import _Progress
 
