@@ -322,7 +322,13 @@ def test_snapshot_refuses_a_step_outside_the_recording(tmp_path, capsys):
     assert view_main([str(tmp_path / "run"), "--png", str(png), "--step", "-1"]) == 2
     assert "--step" in capsys.readouterr().err
     # a target no PNG can be written to is refused before rendering (a traceback after)
-    for target, why in ((tmp_path, "a file name, not a folder's"), ("/proc/x.png", "written")):
+    rrd = tmp_path / "run" / "recording.rrd"
+    kept = rrd.read_bytes()
+    targets = [(tmp_path, "a file name ending in .png"), ("/proc/x.png", "written")]
+    targets += [(rrd, "a file name ending in .png")]  # it replaced the recording
+    (tmp_path / "dir.png").mkdir()
+    targets += [(tmp_path / "dir.png", "a file name, not a folder's")]
+    for target, why in targets:
         assert view_main([str(tmp_path / "run"), "--png", str(target)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith(f"error: --png = '{target}'") and why in err[0]
@@ -337,7 +343,7 @@ def test_snapshot_refuses_a_step_outside_the_recording(tmp_path, capsys):
     err = capsys.readouterr().err  # the views by their titles, quoted
     assert "--view = 'nonsense': all or one of 'active', 'arena', 'battery', " in err
     assert "'genes per step', 'performance'" in err
-    assert not png.exists()
+    assert not png.exists() and rrd.read_bytes() == kept
     assert view_main([str(tmp_path / "run"), "--png", str(png), "--view", "performance"]) == 0
     assert png.stat().st_size > 1000  # the README's example: a view by its title
 

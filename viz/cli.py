@@ -150,7 +150,11 @@ def view_main(argv: Sequence[str]) -> int:
     )
     p.add_argument("run", metavar="RUN", type=path_arg, help="a run folder, or an .rrd file")
     p.add_argument(
-        "--png", type=path_arg, metavar="OUT", help="render a PNG snapshot to OUT instead"
+        "--png",
+        type=path_arg,
+        metavar="OUT",
+        help="render a PNG snapshot to OUT (a name ending in .png; an existing one is "
+        "replaced) instead",
     )
     p.add_argument("--step", type=int, help="snapshot at this step (default: the last)")
     p.add_argument(
@@ -209,6 +213,8 @@ def _view(a: argparse.Namespace) -> int:
             ) from None
         if a.step is not None and a.step < 0:
             raise ConfigError("--step", a.step, "a step of the recording, 0 or more")
+        if a.png.suffix.lower() != ".png":  # never a run's own files (recording.rrd, ...)
+            raise ConfigError("--png", str(a.png), "a file name ending in .png")
         if a.png.parent and not a.png.parent.is_dir():
             raise ConfigError("--png", str(a.png), "a file in an existing folder")
         _check_writable(a.png)
