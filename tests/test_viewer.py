@@ -265,7 +265,9 @@ def test_no_rerun_process_or_public_port_outlives_its_command(tmp_path):
     mid-run and a `--viewer` run without a display: afterwards no process they started
     is left, and none listened on anything but 127.0.0.1."""
     tag = uuid.uuid4().hex
-    env = {**os.environ, "EMBODIED_TEST_TAG": tag, "PYTHONUNBUFFERED": "1"}
+    tmp = tmp_path / "tmp"  # where rerun's server keeps a folder that a signal left behind
+    tmp.mkdir()
+    env = {**os.environ, "EMBODIED_TEST_TAG": tag, "PYTHONUNBUFFERED": "1", "TMPDIR": str(tmp)}
     watch = Watch(tag)
     scenario = ["scenarios/phototaxis.py", "--robots", "6"]
     try:
@@ -320,6 +322,7 @@ def test_no_rerun_process_or_public_port_outlives_its_command(tmp_path):
             with __import__("contextlib").suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
     assert not left, left
+    assert not [*tmp.glob("rerun-data-*"), *tmp.glob("embodied-rerun-*")]
     assert seen, "the test saw no listening socket: did the servers start?"
     public = {(a, port) for a, port in seen if a not in LOOPBACK}
     assert not public, f"listened beyond 127.0.0.1: {public}"

@@ -110,7 +110,10 @@ class RerunProcess:
         self.what = what
         self.port = port
         self._log = tempfile.TemporaryFile()  # a pipe nobody reads would fill and block it
-        env = {**os.environ, "RERUN_APP_ONLY": "true"}  # no analytics prompt
+        # rerun's server keeps a temporary folder that a signal leaves behind: give it
+        # one of ours, removed when the process is stopped
+        self._tmp = tempfile.mkdtemp(prefix="embodied-rerun-")
+        env = {**os.environ, "RERUN_APP_ONLY": "true", "TMPDIR": self._tmp}  # no analytics prompt
         self.proc = subprocess.Popen(
             [rerun_binary(), *args],
             stdin=subprocess.DEVNULL,
@@ -122,7 +125,7 @@ class RerunProcess:
         )
         self.pid = self.proc.pid
         _LIVE.add(self)
-        weakref.finalize(self, _kill_group, self.proc)
+        weakref.finalize(self, _end, self.proc, self._tmp)
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -132,8 +135,9 @@ class RerunProcess:
         return self._log.read().decode(errors="replace")
 
     def stop(self, timeout: float = 5.0) -> None:
-        """SIGTERM to the process group, SIGKILL after ``timeout`` s; reaps the process."""
-        _kill_group(self.proc, timeout)
+        """SIGTERM to the process group, SIGKILL after ``timeout`` s; reaps the process
+        and removes its temporary folder."""
+        _end(self.proc, self._tmp, timeout)
         _LIVE.discard(self)
         with contextlib.suppress(OSError):
             self._log.close()
@@ -147,6 +151,11 @@ class RerunProcess:
     def failure(self) -> str:
         """One line saying why the process exited (from its stderr)."""
         return _diagnose(self.stderr(), self.what, self.proc.returncode)
+
+
+def _end(proc: subprocess.Popen[bytes], tmp: str, timeout: float = 5.0) -> None:
+    _kill_group(proc, timeout)
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _kill_group(proc: subprocess.Popen[bytes], timeout: float = 5.0) -> None:
