@@ -206,8 +206,14 @@ def validate(
     baseline: bool = True,
     out: Path | None = None,
     quiet: bool = False,
+    force: bool = True,
 ) -> list[dict[str, Any]]:
-    """Evaluate genomes of a run under conditions; see the module docstring."""
+    """Evaluate genomes of a run under conditions; see the module docstring.
+
+    Raises:
+        ConfigError: a value is refused, or (``force`` false) ``out`` holds a validation;
+            every check is made before the first trial.
+    """
     run = load_run(folder)
     label, genomes = genome_set(run, which, robot)
     base = run.cfg
@@ -249,6 +255,13 @@ def validate(
             _trial_world(run, cfg0, g, is_base)
         plans.append((name, cfg0))
     dest = out or folder / "validation"
+    held = [f for f in ("validation.csv", "summary.csv") if (dest / f).exists()]
+    if held and not force:
+        raise ConfigError(
+            "--out",
+            str(dest),
+            f"another folder, or --force to replace the validation it already holds ({held[0]})",
+        )
     made = _writable(dest)
     try:
         for name, cfg0 in plans:
@@ -506,26 +519,21 @@ def validate_main(argv: Sequence[str]) -> int:
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     a = p.parse_args(list(argv))
     try:
-        dest = a.out or a.folder / "validation"
-        held = [f for f in ("validation.csv", "summary.csv") if (dest / f).exists()]
-        if held and not a.force:
-            raise ConfigError(
-                "--out",
-                str(dest),
-                f"another folder, or --force to replace the validation it already holds "
-                f"({held[0]})",
-            )
         if a.trials < 1:
             raise ConfigError("--trials", a.trials, "an integer >= 1")
         noise = _numbers("--noise", a.noise, float, "non-negative scales, e.g. 0,1,2")
         if any(not 0 <= x < math.inf for x in noise):
             raise ConfigError("--noise", a.noise, "finite non-negative scales, e.g. 0,1,2")
+        if len(set(noise)) < len(noise):
+            raise ConfigError("--noise", a.noise, "each scale once, e.g. 0,1,2")
         ir_models = [m for m in a.ir_model.split(",") if m]
+        if len(set(ir_models)) < len(ir_models):
+            raise ConfigError("--ir-model", a.ir_model, "each model once, e.g. table,enki")
         if a.table and "table" not in ir_models:
             raise ConfigError("--table", a.table, "used with --ir-model table")
         robots = _numbers("--robots", a.robots, int, "robot counts >= 1, e.g. 1,20")
-        if any(x < 1 for x in robots):
-            raise ConfigError("--robots", a.robots, "robot counts >= 1, e.g. 1,20")
+        if any(x < 1 for x in robots) or len(set(robots)) < len(robots):
+            raise ConfigError("--robots", a.robots, "robot counts >= 1, each once, e.g. 1,20")
         validate(
             a.folder,
             which="lineage" if a.lineage else "population",
@@ -541,6 +549,7 @@ def validate_main(argv: Sequence[str]) -> int:
             baseline=not a.no_baseline,
             out=a.out,
             quiet=a.quiet,
+            force=a.force,
         )
     except ValueError as exc:
         if not isinstance(exc, ConfigError):

@@ -190,6 +190,9 @@ def test_an_exported_controller_takes_one_scale_for_every_input_or_one_per_input
         mod.load(str(out / "controller.json"), input_scale=[1.0] * (n - 1))
     with pytest.raises(ValueError, match="input_scale needs non-zero values"):
         mod.load(str(out / "controller.json"), input_scale=0)
+    for bad in ({"input_scale": math.inf}, {"input_offset": math.nan}, {"output_scale": math.nan}):
+        with pytest.raises(ValueError, match=f"{next(iter(bad))} needs finite numbers"):
+            mod.load(str(out / "controller.json"), **bad)
     with pytest.raises(ValueError, match=r"reading 2 \(.*\) is nan"):
         one.step([*raw[:2], float("nan"), *raw[3:]])  # a sensor fault does not drive
     with pytest.raises(ValueError, match=f"expected a list of {n} readings .*, got int"):
@@ -237,13 +240,18 @@ def test_a_refused_condition_or_folder_stops_validate_before_any_trial(tmp_path,
         (["--noise", "inf"], "error: --noise = 'inf': finite non-negative scales"),
         (["--table", str(run / "config.json")], "error: --table = "),  # silently unused
         (["--variant", "noequals"], "error: --variant = 'noequals': key=value"),  # said --set
+        (["--noise", "0,1,0"], "error: --noise = '0,1,0': each scale once"),  # ran twice
+        (["--robots", "1,1"], "error: --robots = '1,1': robot counts >= 1, each once"),
     ]
-    for args, start in cases:
+    (run / "validation").mkdir()
+    (run / "validation" / "summary.csv").write_text("an earlier validation\n")
+    for args, start in cases:  # the real error first, not the --out one (checked last)
         assert validate_main([*base, *args]) == 2
         out, err = capsys.readouterr()
         assert out == ""  # no trial ran
         assert len(err.strip().splitlines()) == 1 and start in err
-        assert not (run / "validation").exists() and not (tmp_path / "a").exists()
+        assert [p.name for p in (run / "validation").iterdir()] == ["summary.csv"]
+        assert not (tmp_path / "a").exists()
 
 
 def test_export_refuses_an_unwritable_folder_and_keeps_an_earlier_export(tmp_path, capsys):
