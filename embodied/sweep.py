@@ -192,6 +192,8 @@ def _validate(plan: Plan, scenario: Any) -> None:
 
     for cond in plan["conditions"]:
         cfg = scenario.config({**plan["fixed"], **cond})
+        if cfg.run.steps < 1:
+            raise ConfigError("run.steps", cfg.run.steps, "at least 1 in a sweep (no metrics)")
         scenario.build_arena(cfg)
         if cfg.sensors.ir.model == "table":
             ir_tables(cfg)  # a table that cannot be read fails every run
@@ -958,7 +960,10 @@ def _parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
         key, sep, raw = item.partition("=")
         if not sep or not raw.strip() or not key.strip():
             raise ConfigError("--grid", item, "key=v1,v2,... e.g. exchange.rate=0.05,0.1")
-        grid[key.strip()] = [parse_set([f"v={v}"])["v"] for v in raw.split(",")]
+        values = [parse_set([f"v={v}"])["v"] for v in raw.split(",")]
+        if len({repr(v) for v in values}) < len(values):
+            raise ConfigError("--grid", item, "each value once (a repeated value repeats runs)")
+        grid[key.strip()] = values
     return grid
 
 
@@ -1066,6 +1071,8 @@ def sweep_main(argv: Sequence[str]) -> int:
             raise ConfigError("--workers", a.workers, "an integer >= 1")
         if a.batch < 1:
             raise ConfigError("--batch", a.batch, "an integer >= 1")
+        if a.sweep_seed is not None and a.sweep_seed < 0:
+            raise ConfigError("--sweep-seed", a.sweep_seed, "an integer >= 0")
         if a.steps is not None and a.steps < 1:
             raise ConfigError("--steps", a.steps, "an integer >= 1 (steps of every run)")
         if a.address is not None and a.backend != "ray":

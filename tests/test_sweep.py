@@ -409,6 +409,9 @@ def test_a_sweep_no_run_of_which_could_start_is_refused_before_its_folder(tmp_pa
         ),
         (["--steps", "0"], "error: --steps = 0: an integer >= 1"),
         (["--address", "1.2.3.4:1"], "error: --address = '1.2.3.4:1': used with --backend ray"),
+        (["--sweep-seed", "-1"], "error: --sweep-seed = -1: an integer >= 0"),  # a traceback
+        (["--grid", "run.steps=0,10"], "error: run.steps = 0: at least 1 in a sweep"),
+        (["--grid", "exchange.range=0.1,0.1"], "error: --grid = 'exchange.range=0.1,0.1'"),
     ]
     for args, start in cases:
         assert sweep_main([*base, *args, "--out", str(tmp_path / "s")]) == 2
