@@ -2456,10 +2456,12 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     shortened = a.seeds < 10 or a.steps is not None
     if shortened and a.docs.resolve() == DOCS.resolve():
-        p.error(
-            "a shortened regeneration (--seeds under 10, or --steps) is a smoke test: give "
-            "--docs FOLDER for its page, so that it does not replace the published docs/"
+        print(
+            "error: a shortened regeneration (--seeds under 10, or --steps) is a smoke test: "
+            "give --docs FOLDER for its page, so that it does not replace the published docs/",
+            file=sys.stderr,
         )
+        return 2
     chosen = [e for e in EXPERIMENTS if not a.only or e.name in a.only]
     if not a.report_only:
         for exp in chosen:

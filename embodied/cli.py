@@ -266,7 +266,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
         print("usage: embodied <command> [options]\n\ncommands:", file=out)
         for k, v in commands.items():
             print(f"  {k:9s} {v}", file=out)
-        print("\n--version: the package's version", file=out)
+        print("\nembodied <command> --help lists a command's options;", file=out)
+        print("embodied --version prints the package's version.", file=out)
         return 0 if argv else 2
     if argv[0] == "--version":
         print(f"embodied {__version__}")

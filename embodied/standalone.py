@@ -71,6 +71,13 @@ class Controller:
         if not all(x != 0 for x in self.scale):
             raise ValueError("input_scale needs non-zero values (a reading is divided by it)")
         self.output_scale = float(output_scale if output_scale is not None else doc["output_scale"])
+        for name, values in (
+            ("input_scale", self.scale),
+            ("input_offset", self.offset),
+            ("output_scale", [self.output_scale]),
+        ):
+            if not all(math.isfinite(x) for x in values):
+                raise ValueError(f"{name} needs finite numbers")
         self.params = doc.get("params", {})
         self.reset()
 

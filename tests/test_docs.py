@@ -105,10 +105,10 @@ def test_a_shortened_regeneration_may_not_replace_the_published_page(capsys):
     mr = _make_results()
     before = (ROOT / "docs" / "results.md").read_bytes()
     for args in (["--seeds", "2"], ["--steps", "300"]):
-        with pytest.raises(SystemExit) as exc:
-            mr.main(["--only", "phototaxis", "--report-only", *args])
-        assert exc.value.code == 2
-        assert "give --docs FOLDER for its page" in capsys.readouterr().err
+        assert mr.main(["--only", "phototaxis", "--report-only", *args]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: a shortened regeneration")
+        assert "give --docs FOLDER for its page" in err[0]
     assert (ROOT / "docs" / "results.md").read_bytes() == before
 
 
