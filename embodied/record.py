@@ -56,7 +56,15 @@ from embodied.snapshots import SnapshotFile, convert_npz, snapshot_dtype
 from embodied.textrows import FLOAT, INT, format_rows, row_template
 from embodied.world import World
 
-__all__ = ["RUN_FILES", "Recorder", "RunFolder", "git_commit", "write_json_atomic", "write_table"]
+__all__ = [
+    "RUN_FILES",
+    "Recorder",
+    "RunFolder",
+    "git_commit",
+    "make_folder",
+    "write_json_atomic",
+    "write_table",
+]
 
 # receptions.csv columns from the log's (ints, floats): step, sender, receiver, locus,
 # value_sent, value_before, value_after, accepted, sender/receiver performance, distance
@@ -98,6 +106,25 @@ def write_json_atomic(path: Path, data: Any) -> None:
         with contextlib.suppress(OSError):
             tmp.unlink(missing_ok=True)
         raise
+
+
+def make_folder(path: Path, option: str = "--out") -> list[Path]:
+    """Make ``path`` (and its missing parents) and check that it takes files, before any
+    work; returns the folders it made, deepest last, for removal if the work fails.
+
+    Raises:
+        ConfigError: ``path`` cannot be made or written to (named as ``option``).
+    """
+    missing = [p for p in (path, *path.parents) if not p.exists()][::-1]
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise PermissionError(13, "Permission denied")
+    except OSError as exc:
+        raise ConfigError(
+            option, str(path), f"a folder that can be created and written to ({exc.strerror})"
+        ) from None
+    return missing
 
 
 def write_table(path: Path, rows: list[dict[str, Any]]) -> list[str]:

@@ -47,7 +47,7 @@ import numpy as np
 from embodied.args import Parser, path_arg
 from embodied.config import ConfigError, dotted, load_toml, parse_set
 from embodied.lock import LOCK_NAME, FolderLock
-from embodied.record import write_table
+from embodied.record import make_folder, write_table
 
 __all__ = ["Plan", "make_plan", "report", "report_main", "run_sweep", "sweep_main"]
 
@@ -524,12 +524,7 @@ def run_sweep(
     if out.is_dir():
         _check_folder(out, plan, force)  # before the lock file: a refusal leaves no trace
     ray = _connect_ray(address, quiet) if backend == "ray" else None  # before anything is written
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(
-            "--out", str(out), f"a folder that can be created ({exc.strerror})"
-        ) from None
+    make_folder(out)
     with FolderLock(out):  # one sweep per folder; each run also locks its own folder
         return _run_sweep_locked(plan, out, sc, scenario, workers, backend, ray, force, quiet)
 

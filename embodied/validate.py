@@ -27,7 +27,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import shutil
 import sys
 from collections.abc import Sequence
@@ -39,7 +38,7 @@ import numpy as np
 
 from embodied.args import Parser, path_arg
 from embodied.config import Config, ConfigError, build_config, parse_set
-from embodied.record import write_table
+from embodied.record import make_folder, write_table
 from embodied.snapshots import load_genomes
 from embodied.sweep import NO_MATPLOTLIB
 
@@ -262,7 +261,7 @@ def validate(
             str(dest),
             f"another folder, or --force to replace the validation it already holds ({held[0]})",
         )
-    made = _writable(dest)
+    made = make_folder(dest)
     try:
         for name, cfg0 in plans:
             for gname, g, is_base in sets:
@@ -378,25 +377,6 @@ def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> 
     return True
 
 
-def _writable(dest: Path, option: str = "--out") -> list[Path]:
-    """Make ``dest`` (and its missing parents) and check that it takes files, before any
-    work; returns the folders it made, deepest last, for removal if the work fails.
-
-    Raises:
-        ConfigError: ``dest`` cannot be made or written to.
-    """
-    missing = [p for p in (dest, *dest.parents) if not p.exists()][::-1]
-    try:
-        dest.mkdir(parents=True, exist_ok=True)
-        if not os.access(dest, os.W_OK | os.X_OK):
-            raise PermissionError(13, "Permission denied")
-    except OSError as exc:
-        raise ConfigError(
-            option, str(dest), f"a folder that can be created and written to ({exc.strerror})"
-        ) from None
-    return missing
-
-
 def _numbers(option: str, text: str, kind: type, allowed: str) -> list[Any]:
     """A comma-separated list of numbers of one option; errors name the option."""
     try:
@@ -457,7 +437,7 @@ def export(folder: Path, robot: int, out: Path, force: bool = False) -> Path:
             "seed": cfg.run.seed,
         },
     }
-    _writable(out)
+    make_folder(out)
     (out / "controller.json").write_text(json.dumps(doc, indent=2) + "\n")
     shutil.copyfile(Path(__file__).with_name("standalone.py"), out / "controller.py")
     return out
