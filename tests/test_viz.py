@@ -511,6 +511,55 @@ def test_stations_that_run_empty_show_what_they_hold_and_go_dark(tmp_path):
     assert 0 in dark and max(dark) > 0  # a dark disc over each empty station, per frame
 
 
+@pytest.mark.parametrize("limited", [False, True])
+def test_each_frame_labels_the_stations_with_its_own_steps_loads(tmp_path, limited):
+    """The labels are kept between frames while the loads do not change (the logger
+    formats them again only when they do): every frame's must still be its step's."""
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario("survival")
+    over = {"energy.initial": 0.3, "viz.every": 5, "robots.count": 40}
+    if limited:
+        over |= {"task.station_reserve": 20.0, "task.station_regrow": 2.0}
+    w = sc.world(sc.config(over))
+    fl = w.floor
+    want: dict[int, list[str]] = {}
+
+    class Loads:
+        def on_start(self, world):
+            pass
+
+        def on_end(self, world):
+            pass
+
+        def on_step(self, world):
+            if world.step_index % 5 == 0:
+                load = [
+                    f"{int(k)}/{c}"
+                    for k, c in zip(world.station_load, fl.station_capacity, strict=True)
+                ]
+                if limited:
+                    left = world.station_reserve / fl.station_full
+                    load = [
+                        f"{t} dark" if x <= 0 else f"{t} {100 * x:.0f}%"
+                        for t, x in zip(load, left, strict=True)
+                    ]
+                want[world.step_index] = load
+
+    path = tmp_path / "run.rrd"
+    w.attach(Loads())
+    w.attach(RerunLogger(w, path=path))
+    w.run(300)
+    got: dict[int, list[str]] = {}
+    for ch in _chunks(path):
+        if str(ch.entity_path) == "/arena/stations":
+            d = ch.to_record_batch().to_pydict()
+            if "step" in d:
+                got.update(zip(d["step"], d["Points2D:labels"], strict=True))
+    assert len({tuple(v) for v in want.values()}) > 3  # the loads change during the run
+    assert {t: got.get(t) for t in want} == want
+
+
 def test_a_disk_without_room_for_the_next_frames_stops_the_recording_whole(
     tmp_path, monkeypatch, capfd
 ):

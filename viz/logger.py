@@ -349,9 +349,14 @@ class RerunLogger:
             r.send_blueprint(bp)
         self._series: dict[str, list[float]] = {k: [] for k in SERIES}
         self._series_steps: list[int] = []
-        self._sent = self._accepted = 0
-        self._transfers: list[np.ndarray] = []
+        # genes sent and accepted up to the last series point (the world's totals)
+        self._counted = (world.total_sent, world.total_accepted)
+        # (sender, receiver) of the genes accepted since the last frame: rows [0, _tn)
+        self._tbuf = np.zeros((64, 2), np.int64)
+        self._tn = 0
         self._station_radius = np.array([z.radius for z in world.floor.stations], dtype=np.float32)
+        self._station_key: bytes | None = None
+        self._station_marks: tuple[list[str], Any] = ([], None)
         self._frames: dict[str, list[Any]] = {
             k: [] for k in ("cylinders", "boxes", "transfers", "stations", "station_dark")
         }
@@ -383,6 +388,7 @@ class RerunLogger:
 
     def on_start(self, world: World) -> None:
         self.step = self._series_from = world.step_index
+        self._counted = (world.total_sent, world.total_accepted)
         self._room_for(0)
         if self._room_error is not None:
             self._stop_file()
@@ -397,14 +403,15 @@ class RerunLogger:
         self._frame(world)
 
     def on_step(self, world: World) -> None:
-        self._sent += world.step_sent
-        self._accepted += world.step_accepted
         if self._draw_transfers and world.receptions.n and world.step_accepted:
             ints, _ = world.receptions.rows()
             # every logged row is accepted unless the run records every hearing
             acc = ints if len(ints) == world.step_accepted else ints[ints[:, 4] == 1]
-            if len(acc):
-                self._transfers.append(acc[:, 1:3].copy())
+            a, m = self._tn, len(acc)
+            if a + m > len(self._tbuf):
+                self._tbuf = np.concatenate([self._tbuf[:a], np.zeros((a + m, 2), np.int64)])
+            self._tbuf[a : a + m] = acc[:, 1:3]
+            self._tn = a + m
         t = self.step = world.step_index
         if t % self.record_every == 0:
             self._collect_series(world)
@@ -832,27 +839,23 @@ class RerunLogger:
             b["cylinders"].append(_flip(world.obj_pos[cyl]))
             segs = sc.dyn_seg.reshape(-1, 4, 4)
             b["boxes"].append([_flip(np.vstack([sg[:, 0:2], sg[:1, 0:2]])) for sg in segs])
-        if self._transfers:  # (sender, receiver) rows, drawn at this frame's positions
-            t = self._transfers
-            b["transfers"].append(t[0] if len(t) == 1 else np.concatenate(t))
-            t.clear()
+        if self._tn:  # (sender, receiver) rows, drawn at this frame's positions
+            b["transfers"].append(self._tbuf[: self._tn].copy())
+            self._tn = 0
         else:
             b["transfers"].append(_NO_PAIRS)
         fl = world.floor
         if fl.n_stations:
-            load = zip(world.station_load, fl.station_capacity, strict=True)
-            labels = [f"{int(k)}/{c}" for k, c in load]
-            if fl.stations_limited:  # what a station that runs empty still holds
-                left = world.station_reserve / fl.station_full
-                labels = [
-                    f"{t} dark" if x <= 0 else f"{t} {100 * x:.0f}%"
-                    for t, x in zip(labels, left, strict=True)
-                ]
-                dark = left <= 0
-                b["station_dark"].append(
-                    (_flip(fl.station_center[dark]), self._station_radius[dark])
-                )
+            key = world.station_load.tobytes()
+            if fl.stations_limited:
+                key += world.station_reserve.tobytes()
+            if key != self._station_key:
+                self._station_key = key
+                self._station_marks = self._station_labels(world)
+            labels, dark = self._station_marks
             b["stations"].append(labels)
+            if dark is not None:
+                b["station_dark"].append(dark)
         if self.live is not None:  # each kept frame at once, with the transfers since the last
             self._live_carry.append(b["transfers"][k])
             if live:
@@ -868,6 +871,24 @@ class RerunLogger:
         self.frames += 1
         if self._k >= self.batch:
             self._flush_frames()
+
+    def _station_labels(self, world: World) -> tuple[list[str], Any]:
+        """Each station's label (robots charging / capacity, and what a station that runs
+        empty still holds) and, for such stations, the dark discs over the empty ones.
+        :meth:`_frame` keeps them while the loads do not change: formatting them was a
+        quarter of a frame's cost at 20 robots."""
+        fl = world.floor
+        load = zip(world.station_load, fl.station_capacity, strict=True)
+        labels = [f"{int(k)}/{c}" for k, c in load]
+        if not fl.stations_limited:
+            return labels, None
+        left = world.station_reserve / fl.station_full
+        labels = [
+            f"{t} dark" if x <= 0 else f"{t} {100 * x:.0f}%"
+            for t, x in zip(labels, left, strict=True)
+        ]
+        dark = left <= 0
+        return labels, (_flip(fl.station_center[dark]), self._station_radius[dark])
 
     def _robot_columns(self, sel: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The buffered frames ``sel`` (a slice or indices) as rerun draws them, (k n, ...)
@@ -1022,8 +1043,9 @@ class RerunLogger:
         out.log("arena/rays", rr.LineStrips2D(strips, colors=[[255, 120, 0]], radii=[0.0005]))
 
     def _collect_series(self, world: World) -> None:
-        row = population_metrics(world, self._sent, 0, self._accepted)
-        self._sent = self._accepted = 0
+        sent, accepted = self._counted
+        self._counted = (world.total_sent, world.total_accepted)
+        row = population_metrics(world, world.total_sent - sent, 0, world.total_accepted - accepted)
         # genes as a rate, so a short interval (a run's end, a resume's first) is no dip
         span = max(1, world.step_index - self._series_from)
         self._series_from = world.step_index
