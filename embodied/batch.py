@@ -357,6 +357,9 @@ class Replicate:
         self._station_base = k * per
         self.n = batch.n
         self.cfg = batch.cfgs[k]
+        #: this replicate's own cache of shared measures (see ``World.observer_cache``):
+        #: read through to the batch world, every replicate's row would carry the first's
+        self.observer_cache: dict[str, Any] | None = None
         self.arena = batch.arena
         self.receptions = _Receptions()
         self.sensors = SimpleNamespace(
@@ -513,8 +516,12 @@ class ReplicateObservers:
             return  # no recorder is due (Recorder.due)
         deal_receptions(batch, self.views)
         for view, obs in zip(self.views, self.observers, strict=True):
-            for o in obs:
-                o.on_step(view)
+            view.observer_cache = {}
+            try:
+                for o in obs:
+                    o.on_step(view)
+            finally:
+                view.observer_cache = None
         batch.pending[:] = 0
 
     def on_end(self, world: World) -> None:

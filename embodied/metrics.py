@@ -60,22 +60,44 @@ def diversity(genome: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple
 def population_metrics(world: World, sent: int, heard: int, accepted: int) -> dict[str, float]:
     """One ``metrics.csv`` row; ``sent``/``heard``/``accepted`` are the interval's counts.
 
-    Means are numpy's (a sum, then a division by the count), written out as such.
+    Means are numpy's (a sum, then a division by the count), written out as such. While
+    the world's observers are called after a step (``world.observer_cache``), the
+    measures are computed once for all of them: the recorder's row and the viewer's
+    series fall on the same steps.
     """
-    perf = world.performance
-    n = perf.shape[0]
-    div, dist = diversity(world.genome, world.lower, world.upper)
+    cache = getattr(world, "observer_cache", None)
+    m = cache.get("population") if cache is not None else None
+    if m is None:
+        m = _measures(world)
+        if cache is not None:
+            cache["population"] = m
     return {
         "step": world.step_index,
         "time_s": round(world.time, 10),
-        "mean_performance": float(np.add.reduce(perf)) / n,
-        "min_performance": float(np.minimum.reduce(perf)),
-        "max_performance": float(np.maximum.reduce(perf)),
-        "mean_battery": float(np.add.reduce(world.battery)) / n / world.cfg.energy.capacity,
-        "active_robots": int(np.count_nonzero(world.alive)),
+        "mean_performance": m[0],
+        "min_performance": m[1],
+        "max_performance": m[2],
+        "mean_battery": m[3],
+        "active_robots": m[4],
         "genes_sent": sent,
         "genes_heard": heard,
         "genes_accepted": accepted,
-        "diversity": div,
-        "pairwise_distance": dist,
+        "diversity": m[5],
+        "pairwise_distance": m[6],
     }
+
+
+def _measures(world: World) -> tuple[float, float, float, float, int, float, float]:
+    """The row's measures of the population's state (everything but the counts)."""
+    perf = world.performance
+    n = perf.shape[0]
+    div, dist = diversity(world.genome, world.lower, world.upper)
+    return (
+        float(np.add.reduce(perf)) / n,
+        float(np.minimum.reduce(perf)),
+        float(np.maximum.reduce(perf)),
+        float(np.add.reduce(world.battery)) / n / world.cfg.energy.capacity,
+        int(np.count_nonzero(world.alive)),
+        div,
+        dist,
+    )

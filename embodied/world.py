@@ -331,6 +331,10 @@ class World:
         self._make_bundles()
         self.protocol = make_protocol(self)
         self.observers: list[Observer] = []
+        #: values the observers of one step share (a dict while :meth:`step` calls them,
+        #: None otherwise): the recorder and the viewer both write the population
+        #: measures, computed once (:func:`embodied.metrics.population_metrics`)
+        self.observer_cache: dict[str, Any] | None = None
         self._after_physics()
         for proc in self.processes:
             proc.bind(self)
@@ -515,8 +519,12 @@ class World:
         self.step_index += 1
         self.time = self.step_index * self.dt
         self._guard()
-        for obs in self.observers:
-            obs.on_step(self)
+        self.observer_cache = {}
+        try:
+            for obs in self.observers:
+                obs.on_step(self)
+        finally:
+            self.observer_cache = None
 
     def run(self, steps: int) -> None:
         """Step ``steps`` times, calling observers' on_start and on_end around the loop."""

@@ -56,6 +56,32 @@ def test_batch_is_deterministic_and_each_replicate_starts_as_its_unbatched_run(t
     assert len(set(m)) == 3
 
 
+def test_each_replicate_s_metrics_rows_measure_its_own_robots(tmp_path):
+    """Every row of a replicate's metrics.csv holds the measures of its own genomes and
+    robots (they were once the first replicate's in every folder, through a cache that
+    the replicates' views read from the batch world)."""
+    import csv
+
+    from embodied.metrics import diversity
+
+    sc, cfgs = _cfgs("phototaxis", [3, 4, 5], steps=90, **{"record.every": 30})
+    cfgs = [c.replace(**{"record.genomes_every": 30}) for c in cfgs]
+    res = run_batch(sc, cfgs, [tmp_path / f"r{q}" for q in range(3)])
+    assert res.exit_code == 0
+    seen = set()
+    for q, cfg in enumerate(cfgs):
+        rows = list(csv.DictReader(open(tmp_path / f"r{q}" / "metrics.csv")))
+        hist = load_genomes(tmp_path / f"r{q}")
+        world = sc.world(cfg)
+        by_step = dict(zip(hist["steps"].tolist(), hist["genomes"], strict=True))
+        assert [int(r["step"]) for r in rows] == [30, 60, 90]
+        for r in rows:
+            div, dist = diversity(by_step[int(r["step"])], world.lower, world.upper)
+            assert float(r["diversity"]) == div and float(r["pairwise_distance"]) == dist
+            seen.add(r["diversity"])
+    assert len(seen) == 9  # three replicates, three rows each: no two alike
+
+
 def test_rooms_do_not_talk_to_each_other():
     sc, cfgs = _cfgs(
         "phototaxis",

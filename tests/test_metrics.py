@@ -77,3 +77,37 @@ def test_a_row_equals_the_numpy_formulas_over_a_run():
             row = population_metrics(w, t, 2 * t, t // 2)
             assert repr(row) == repr(reference_row(w, t, 2 * t, t // 2))
     assert row["active_robots"] < 20 and row["mean_battery"] > 0
+
+
+def test_observers_of_one_step_share_the_measures_and_nothing_outlives_it(monkeypatch):
+    """The recorder and the viewer write the population measures on the same steps: they
+    are computed once per step for all observers, and never kept past the step (a
+    genome changed between steps is measured anew)."""
+    import embodied.metrics as metrics
+
+    calls = []
+    real = metrics._measures
+    monkeypatch.setattr(metrics, "_measures", lambda w: calls.append(w.step_index) or real(w))
+    w = make_world(6, **{"run.seed": 3})
+    rows = []
+
+    class Row:
+        def on_step(self, world):
+            rows.append(population_metrics(world, 1, 2, 3))
+
+    class Fails:
+        def on_step(self, world):
+            raise RuntimeError("an observer that fails")
+
+    w.attach(Row())
+    w.attach(Row())
+    w.step()
+    assert calls == [1] and rows[0] == rows[1] == reference_row(w, 1, 2, 3)
+    assert w.observer_cache is None
+    w.genome[:] = w.lower  # between steps: no cached value answers for the new genomes
+    assert population_metrics(w, 1, 2, 3) == reference_row(w, 1, 2, 3)
+    assert calls == [1, 1]
+    w.attach(Fails())
+    with pytest.raises(RuntimeError):
+        w.step()
+    assert w.observer_cache is None
