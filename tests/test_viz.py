@@ -284,6 +284,14 @@ def _png_size(path: Path) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+def _toast(png: Path) -> bool:
+    """Whether rerun's grey notification box covers the top right of a snapshot."""
+    image = pytest.importorskip("matplotlib.image")
+    a = (image.imread(png)[..., :3] * 255).astype(int)
+    corner = a[45:100, a.shape[1] - 300 : a.shape[1] - 20]
+    return bool((np.abs(corner - 33).sum(axis=2) < 3).mean() > 0.5)
+
+
 def test_snapshot_renders_a_png_of_the_requested_size(tmp_path):
     sc = get_scenario("phototaxis")
     from embodied.runner import RunOptions, run_scenario
@@ -299,6 +307,11 @@ def test_snapshot_renders_a_png_of_the_requested_size(tmp_path):
         pytest.skip(f"no headless renderer here ({exc.reason()})")
     assert _png_size(out) == (640, 400)
     assert out.stat().st_size > 5000
+    # rerun's start-up toast, over the top right view in about half of the snapshots
+    # before they waited it out: three in a row without it
+    assert not _toast(out)
+    for k in range(2):
+        assert not _toast(snapshot(tmp_path / "run", tmp_path / f"s{k}.png", size=(640, 400)))
     arena = snapshot(tmp_path / "run", tmp_path / "arena.png", size=(640, 400), view="arena")
     w, h = _png_size(arena)
     assert 0 < w < 640 and 0 < h <= 400

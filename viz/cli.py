@@ -44,6 +44,7 @@ def recordings_of(path: Path) -> list[Path]:
 
 # rerun shows its log messages as toasts over the views; a snapshot wants none of them
 _QUIET = {"RUST_LOG": "error"}
+_TOAST_S = 0.5
 
 
 def snapshot(
@@ -125,6 +126,11 @@ def snapshot(
                 raise ConfigError("--view", view, "all or one of " + quoted)
             view_id = names.get(view, short.get(view))
         time.sleep(1.0)  # let the viewer fetch the chunks around the cursor
+        # rerun shows its start-up line ("Listening for gRPC connections ...") as a toast
+        # over the top right view whatever RUST_LOG says, in about half the snapshots;
+        # it is gone a moment after a first frame is taken
+        client.take_screenshot(view_id)
+        time.sleep(_TOAST_S)
         out.write_bytes(client.take_screenshot(view_id))
         return out
     except (ConnectionError, RuntimeError, TimeoutError) as exc:

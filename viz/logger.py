@@ -181,8 +181,8 @@ def blueprint(
 ) -> rrb.Blueprint:
     """Arena view on the left (framing the arena's bounds, its title naming what the
     robots' colours mean), time series on the right, each on an axis that suits it:
-    performance, genes per step (each interval's mean), active robots (0 to ``robots``),
-    mean battery and genetic diversity (each 0 to 1)."""
+    performance and genes per step (each interval's mean), then three lower strips,
+    active robots (0 to ``robots``), mean battery and genetic diversity (each 0 to 1)."""
     framed = {}
     if bounds is not None:
         x0, y0, x1, y1 = bounds
@@ -198,15 +198,15 @@ def blueprint(
             rrb.Vertical(
                 _series_view("metrics/performance", "performance: max green, mean blue, min red"),
                 _series_view("metrics/genes", "genes per step: sent blue, accepted pink"),
-                rrb.Horizontal(
-                    _series_view(
-                        "metrics/active",
-                        "active",
-                        y=(0.0, float(robots) * 1.05) if robots else None,
-                    ),
-                    _series_view("metrics/battery", "battery", y=(0.0, 1.05)),
-                    _series_view("metrics/diversity", "diversity", y=(0.0, 1.05)),
+                _series_view(
+                    "metrics/active",
+                    "active: robots",
+                    y=(0.0, float(robots) * 1.05) if robots else None,
                 ),
+                _series_view("metrics/battery", "battery: mean, of capacity", y=(0.0, 1.05)),
+                _series_view("metrics/diversity", "diversity: genetic", y=(0.0, 1.05)),
+                # full-width strips: side by side, a third of the column cut their titles
+                row_shares=[3, 3, 1.6, 1.6, 1.6],
             ),
             column_shares=[3, 2],
         ),
