@@ -30,6 +30,7 @@ from embodied.config import (
     dotted,
     load_toml,
     parse_set,
+    refuse_second_value,
 )
 
 __all__ = ["main", "scenario_main"]
@@ -117,7 +118,9 @@ def _resolve(scenario, args: argparse.Namespace) -> Config:
     for opt, key in (("robots", "robots.count"), ("steps", "run.steps"), ("seed", "run.seed")):
         v = getattr(args, opt)
         if v is not None:
-            flat.update(parse_set([f"{key}={v}"]))
+            given = parse_set([f"{key}={v}"])[key]
+            refuse_second_value(flat, key, opt, given)
+            flat[key] = given
     if args.resume is not None:
         return _resume_config(scenario, args, flat)
     cfg = scenario.config(flat, toml=args.config)

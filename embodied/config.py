@@ -171,8 +171,14 @@ class RobotConfig:
 
 @dataclass(frozen=True)
 class ArenaConfig:
-    width: float = param(1.0, unit="m", lo=0.0, lo_open=True, hi=10_000.0, doc="arena width")
-    height: float = param(1.0, unit="m", lo=0.0, lo_open=True, hi=10_000.0, doc="arena height")
+    width: float = param(
+        1.0, unit="m", lo=0.0, lo_open=True, hi=10_000.0,
+        doc="arena width, for a scenario that reads it (built-in ones: by task keys)",
+    )  # fmt: skip
+    height: float = param(
+        1.0, unit="m", lo=0.0, lo_open=True, hi=10_000.0,
+        doc="arena height, for a scenario that reads it (as arena.width)",
+    )  # fmt: skip
     scale_with_robots: bool = param(
         True, doc="scale the arena with robots.count to keep the scenario's density"
     )
@@ -954,6 +960,17 @@ def parse_set(items: list[str] | tuple[str, ...]) -> dict[str, Any]:
             value = raw  # "9007199254740993.0": a float would round it; the text is exact
         out[key] = value
     return out
+
+
+def refuse_second_value(fixed: Mapping[str, Any], key: str, option: str, value: Any) -> None:
+    """Refuse ``--<option> value`` beside a ``--set`` that gives ``key`` another value
+    (``--steps`` and ``run.steps``, say): which of the two a user meant is not to guess.
+
+    Raises:
+        ConfigError: on ``key``, naming the option.
+    """
+    if key in fixed and fixed[key] != value:
+        raise ConfigError(key, fixed[key], f"given also as --{option} {value}: give one of them")
 
 
 def set_args(overrides: Mapping[str, Any]) -> str:

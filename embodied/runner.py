@@ -672,7 +672,8 @@ def _report(
     )
     extra = {k: v for k, v in (last or {}).items() if k.startswith("external_")}
     for k, v in list(extra.items())[:4]:
-        lines.append(f"  {k}: {v:.4g}")
+        why = f" (not defined yet or in the last interval: docs/scenarios.md, {scenario.name})"
+        lines.append(f"  {k}: {v:.4g}" + (why if v != v else ""))
     if len(extra) > 4:
         more = len(extra) - 4
         lines.append(f"  ({more} more external_* column{'s' if more > 1 else ''} in metrics.csv)")

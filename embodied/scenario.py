@@ -135,11 +135,26 @@ class Scenario:
         """One line per key the user set (dotted) that ``cfg`` never reads: the library's
         (:func:`~embodied.config.ignored`) and this scenario's (``ignored``). The arena is
         built first, so that a configuration the scenario refuses gets its one error
-        (:class:`~embodied.config.ConfigError`) and no warnings before it."""
+        (:class:`~embodied.config.ConfigError`) and no warnings before it; an
+        ``arena.width`` or ``arena.height`` that the arena it builds does not have is one
+        of those keys (the built-in scenarios size their arenas by their own keys)."""
         self.build_arena(cfg)
         keys = list(keys)
         own = self.ignored(cfg, keys) if self.ignored is not None else []
-        return [*ignored(cfg, keys), *own]
+        return [*ignored(cfg, keys), *self._unread_size(cfg, keys), *own]
+
+    def _unread_size(self, cfg: Config, keys: list[str]) -> list[str]:
+        if "arena.width" not in keys and "arena.height" not in keys:
+            return []
+        x0, y0, x1, y1 = self.arena(cfg).bounds
+        size = {"arena.width": x1 - x0, "arena.height": y1 - y0}
+        return [
+            f"{k} = {getattr(cfg.arena, k[6:]):g} has no effect: {self.name} builds its own "
+            f"arena ({size['arena.width']:g} x {size['arena.height']:g} m before scaling; "
+            "its task keys set it, see --list-config)"
+            for k in ("arena.width", "arena.height")
+            if k in keys and not math.isclose(size[k], getattr(cfg.arena, k[6:]))
+        ]
 
     def build_arena(self, cfg: Config) -> Arena:
         """The arena for this configuration, scaled to keep the design density (an

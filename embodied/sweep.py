@@ -45,7 +45,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from embodied.args import Parser, path_arg
-from embodied.config import ConfigError, dotted, load_toml, parse_set
+from embodied.config import ConfigError, dotted, load_toml, parse_set, refuse_second_value
 from embodied.lock import LOCK_NAME, FolderLock
 from embodied.record import make_folder, write_table
 
@@ -653,11 +653,12 @@ def _run_sweep_locked(
                     pending[submit(run, "failed")] = run
             prog.show()
     elif plan.get("batch", 1) > 1:
-        prog.slots = workers or os.cpu_count() or 1
+        n = workers or os.cpu_count() or 1
+        prog.slots = n * plan["batch"]  # a worker steps a batch's replicates together
         with (
             _stop_on_signals(stop),
             ProcessPoolExecutor(
-                max_workers=prog.slots, initializer=_worker_init, initargs=(stop.event,)
+                max_workers=n, initializer=_worker_init, initargs=(stop.event,)
             ) as pool,
         ):
             _run_batches(plan, out, ref, todo, pool, prog, failures, attempts, stop)
@@ -1057,7 +1058,9 @@ def sweep_main(argv: Sequence[str]) -> int:
         "--address", help="with --backend ray: the cluster's address (default: start a local Ray)"
     )
     p.add_argument("--force", action="store_true", help="replace a different sweep in --out")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument(
+        "--quiet", action="store_true", help="print nothing but errors and plots not written"
+    )
     a = p.parse_args(list(argv))
     try:
         if a.seeds is not None and a.seeds < 1:
@@ -1077,6 +1080,9 @@ def sweep_main(argv: Sequence[str]) -> int:
         sc = get_scenario(a.scenario)
         grid = _parse_grid(a.grid)
         fixed = parse_set(a.set)
+        for opt, key in (("steps", "run.steps"), ("robots", "robots.count")):
+            if getattr(a, opt) is not None:
+                refuse_second_value(fixed, key, opt, getattr(a, opt))
         seeds, sweep_seed = 5, 0
         if a.file:  # the command line's --grid, --set, --seeds and --sweep-seed win
             file_grid, file_fixed, file_seeds, file_seed = read_sweep_file(a.file)
@@ -1112,6 +1118,8 @@ def sweep_main(argv: Sequence[str]) -> int:
         return 2
     if not a.quiet:
         _print_summary(summary, a.out)
+    elif summary.get("plot_note"):  # a file the user may count on was not written
+        print(summary["plot_note"], file=sys.stderr)
     if "interrupted" in summary:
         print(
             f"sweep stopped by {summary['interrupted']}: {summary['completed']} of "

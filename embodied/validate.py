@@ -252,6 +252,9 @@ def validate(
         cfg0 = _condition_cfg(base, cond).replace(**{"run.seed": seed, "run.steps": steps})
         for _, g, is_base in sets:
             _trial_world(run, cfg0, g, is_base)
+        if not quiet:  # a key the condition sets that this run never reads
+            for line in run.scenario.warnings(cfg0, list(cond.get("set", ()))):
+                print(f"warning: {name}: {line}", file=sys.stderr)
         plans.append((name, cfg0))
     dest = out or folder / "validation"
     held = [f for f in ("validation.csv", "summary.csv") if (dest / f).exists()]
@@ -487,7 +490,7 @@ def validate_main(argv: Sequence[str]) -> int:
         default=[],
         metavar="KEY=VALUE",
         help="one more condition: the run's configuration with this key changed "
-        "(repeatable, one condition each), e.g. arena.width=3",
+        "(repeatable, one condition each), e.g. motors.noise_sd=0.1",
     )
     p.add_argument("--steps", type=int, help="steps per trial (default min(run, 3000))")
     p.add_argument("--seed", type=int, default=1000, help="seed of the first trial (default 1000)")

@@ -178,6 +178,16 @@ def test_sweep_batch_writes_one_folder_per_replicate_and_continues(tmp_path, cap
     assert (out / "runs" / "c000-r000" / "metrics.csv").read_bytes() == before
 
 
+def test_sweep_progress_counts_a_batch_s_replicates_as_running_together(tmp_path, capsys):
+    """One worker steps a batch's replicates at once: with two batches of two, two runs
+    are running and two queued (it said one running and three queued)."""
+    args = ["sweep", "phototaxis", "--seeds", "4", "--batch", "2", "--steps", "30"]
+    assert main([*args, "--robots", "4", "--workers", "1", "--out", str(tmp_path / "s")]) == 0
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("sweep: ")]
+    assert lines[0].startswith("sweep: 0/4 done, 2 running, 2 queued, 0 failed")
+    assert lines[1].startswith("sweep: 2/4 done, 2 running, 0 failed")
+
+
 def test_recorders_shown_only_due_steps_write_what_they_write_seeing_every_step(tmp_path):
     sc, cfgs = _cfgs("wandering", [1, 2, 3], steps=90, **{"record.every": 7})
     out = {}

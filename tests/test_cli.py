@@ -119,6 +119,9 @@ def test_embodied_run_console_command_and_list(tmp_path, capsys):
         (["--bogus"], "unrecognized arguments"),
         (["--config", "missing.toml"], "readable TOML"),
         (["--resume", "nowhere"], "--resume"),
+        # the option won and the --set was never checked
+        (["--set", "run.steps=nan"], "run.steps = nan: given also as --steps 10"),
+        (["--seed", "1", "--set", "run.seed=2"], "run.seed = 2: given also as --seed 1"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, fragment):
@@ -296,6 +299,27 @@ def test_keys_the_protocol_never_reads_are_warned_about():
     assert ignored(medea, ["exchange.medea.selection", "performance.measure"]) == []
 
 
+@pytest.mark.parametrize("name", ["phototaxis", "wandering", "navigation", "survival"])
+def test_an_arena_size_the_scenario_does_not_build_is_warned_about(name, capsys):
+    """arena.width and arena.height size no built-in scenario's arena (each builds its
+    own from its task keys): a value the built arena does not have gets one line."""
+    from embodied.scenario import get_scenario
+
+    sc = get_scenario(name)
+    x0, y0, x1, y1 = sc.arena(sc.config({})).bounds
+    keys = ["arena.width", "arena.height", "run.steps"]
+    lines = sc.warnings(sc.config({"arena.width": 7.5, "arena.height": 0.5}), keys)
+    size = f"({x1 - x0:g} x {y1 - y0:g} m before scaling"
+    assert [ln.split(" has no effect: ")[0] for ln in lines] == [
+        "arena.width = 7.5",
+        "arena.height = 0.5",
+    ]
+    assert all(f"{name} builds its own arena {size}" in ln for ln in lines)
+    assert sc.warnings(sc.config({"arena.width": 7.5}), ["run.steps"]) == []  # not set: none
+    same = sc.config({"arena.width": x1 - x0, "arena.height": y1 - y0})
+    assert sc.warnings(same, keys) == []  # what the arena has: nothing to warn about
+
+
 def test_survival_task_keys_it_never_reads_are_warned_about(tmp_path, capsys):
     """The stations' keys with food, the food's with stations, and the regrow time of
     stations that never empty each get one warning line before the run; keys it reads
@@ -412,3 +436,19 @@ def test_a_signal_after_the_run_is_done_leaves_exit_0(tmp_path, console):
     )
     assert r.returncode == 0, r.stderr
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+def test_the_summary_says_where_an_undefined_external_measure_is_explained(tmp_path, capsys):
+    """A short wandering run has no complete coverage window: its measures are NaN, and
+    the summary says so beside them, pointing to the scenario's description; a defined
+    measure gets no note."""
+    base = ["--steps", "30", "--robots", "4", "--no-rrd"]
+    assert main(["run", "wandering", *base, "--out", str(tmp_path / "w")]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "  external_squares_visited: nan (not defined yet or in the last interval: "
+        "docs/scenarios.md, wandering)\n" in out
+    )
+    assert main(["run", "phototaxis", *base, "--out", str(tmp_path / "p")]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if "external_" in ln]
+    assert lines and not any("nan" in ln or "not defined" in ln for ln in lines)

@@ -264,6 +264,14 @@ def test_without_matplotlib_sweeps_and_validate_say_so_and_write_no_png(tmp_path
     assert r.returncode == 0, r.stderr
     assert "plots: none written: matplotlib is not installed" in r.stdout
     assert not list(out.glob("*.png"))
+    quiet = _cli_without(
+        "matplotlib", "sweep", "phototaxis", "--seeds", "1", "--steps", "40", "--robots", "8",
+        "--workers", "1", "--out", str(tmp_path / "q"), "--quiet",
+    )  # fmt: skip
+    assert quiet.returncode == 0 and quiet.stdout == "", quiet.stderr
+    assert quiet.stderr.strip() == "plots: none written: matplotlib is not installed " + (
+        "(pip install matplotlib, or the [plots] extra: pip install -e '.[plots]')"
+    )
     run = out / "runs" / "c000-r000"
     r = _cli_without(
         "matplotlib", "validate", str(run), "--trials", "1", "--steps", "10", "--no-baseline",

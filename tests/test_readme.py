@@ -110,8 +110,9 @@ def _small(cmd: str, work: Path, run_dir: Path) -> list[str]:
     elif args[0] == "embodied":
         args[0] = str(BIN / "embodied")
     runs = args[1].endswith(".py") or args[1:2] == ["run"]
+    args = [f"run.steps={SMALL['--steps']}" if a.startswith("run.steps=") else a for a in args]
     if runs and "--list-config" not in args:
-        if "--steps" not in args:
+        if "--steps" not in args and not any(a.startswith("run.steps=") for a in args):
             args += ["--steps", SMALL["--steps"]]
         if "--robots" not in args and not any(a.startswith("robots.count=") for a in args):
             args += ["--robots", SMALL["--robots"]]
@@ -154,11 +155,13 @@ def test_readme_commands_run_at_tiny_sizes(tmp_path):
         check=False,
     )
     assert made.returncode == 0, made.stderr
-    # the files the README's commands name: its own sweep.toml, a small --config file
+    # the files the README's commands name: its own sweep.toml and --config file
     toml = next(b for b in blocks("toml") if "[grid]" in b)
     (tmp_path / "sweep.toml").write_text(toml)
     tomllib.loads(toml)
-    (tmp_path / "my.toml").write_text("[record]\nevery = 20\n")
+    config = next(b for b in blocks("toml") if "[run]" in b and "[grid]" not in b)
+    tomllib.loads(config)
+    (tmp_path / "my.toml").write_text(config)  # its run.steps: the command's --steps wins
     ran = 0
     for cmd in shell_commands():
         if _why_not(cmd) is not None or not cmd.startswith(RUN_PREFIXES):

@@ -412,6 +412,9 @@ def test_a_sweep_no_run_of_which_could_start_is_refused_before_its_folder(tmp_pa
         (["--sweep-seed", "-1"], "error: --sweep-seed = -1: an integer >= 0"),  # a traceback
         (["--grid", "run.steps=0,10"], "error: run.steps = 0: at least 1 in a sweep"),
         (["--grid", "exchange.range=0.1,0.1"], "error: --grid = 'exchange.range=0.1,0.1'"),
+        # --steps won and the --set was never checked
+        (["--set", "run.steps=nan"], "error: run.steps = nan: given also as --steps 10"),
+        (["--robots", "4", "--set", "robots.count=5"], "error: robots.count = 5: given also"),
     ]
     for args, start in cases:
         assert sweep_main([*base, *args, "--out", str(tmp_path / "s")]) == 2

@@ -254,6 +254,20 @@ def test_a_refused_condition_or_folder_stops_validate_before_any_trial(tmp_path,
         assert not (tmp_path / "a").exists()
 
 
+def test_a_variant_the_run_never_reads_is_warned_about(tmp_path, capsys):
+    run = _run(tmp_path)
+    base = [str(run), "--trials", "1", "--steps", "10", "--no-baseline"]
+    assert validate_main([*base, "--variant", "arena.width=3", "--out", str(tmp_path / "v")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        "warning: variant arena.width=3: arena.width = 3 has no effect: phototaxis builds its "
+        "own arena (2 x 2 m before scaling; its task keys set it, see --list-config)"
+    ]
+    args = ["--variant", "motors.noise_sd=0.1", "--out", str(tmp_path / "w")]
+    assert validate_main([*base, *args]) == 0
+    assert capsys.readouterr().err == ""
+
+
 def test_export_refuses_an_unwritable_folder_and_keeps_an_earlier_export(tmp_path, capsys):
     run = _run(tmp_path)
     assert export_main([str(run), "--robot", "0", "--out", "/proc/x"]) == 2
