@@ -78,7 +78,7 @@ def sources(folder: Path, steps: int) -> dict[str, float]:
 def _label(folder: Path) -> str:
     """A run's name in the table: a sweep's runs as <sweep>/<run>, others as given."""
     folder = folder.resolve()
-    if folder.parent.name == "runs":
+    if folder.parent.name == "runs" and (folder.parent.parent / "sweep.json").exists():
         return f"{folder.parent.parent.name}/{folder.name}"
     return folder.name
 

@@ -160,13 +160,8 @@ def collect(work: Path, n: int) -> dict[str, dict[str, dict[str, Any]]]:
     return out
 
 
-def paired(a: list[float], b: list[float]) -> tuple[float, float, float]:
-    """95 % t interval of the per-seed difference a - b (seeds in the same order)."""
-    n = min(len(a), len(b))
-    return mean_ci([a[i] - b[i] for i in range(n)])
-
-
 _fmt = page_cli.fmt
+paired = page_cli.paired
 
 
 def _ran(data: dict[str, dict[str, Any]]) -> bool:

@@ -109,12 +109,7 @@ def collect(work: Path) -> dict[str, dict[str, Any]]:
 
 
 _fmt = page_cli.fmt
-
-
-def paired(a: list[float], b: list[float]) -> tuple[float, float, float]:
-    """95 % t interval of the per-seed difference a - b (seeds in the same order)."""
-    n = min(len(a), len(b))
-    return mean_ci([a[i] - b[i] for i in range(n)])
+paired = page_cli.paired
 
 
 def verdict(data: dict[str, dict[str, Any]]) -> tuple[str, str]:

@@ -65,6 +65,9 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     sys.path.insert(0, str(DOCS))
     import make_results
+    import page_cli
+
+    page_cli.require_plots()
 
     from embodied.sweep import mean_ci, read_metrics
 

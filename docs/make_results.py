@@ -44,6 +44,7 @@ DOCS = ROOT / "docs"
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(DOCS))  # box_sweep, beside this file
 
+import page_cli  # noqa: E402
 from box_sweep import LAMP_CELLS  # noqa: E402
 
 from scenarios.survival import FOOD, RESERVE  # noqa: E402
@@ -2454,6 +2455,7 @@ def main(argv: list[str] | None = None) -> int:
         "same run (scenario, seed, resolved configuration) instead of running them again",
     )
     a = p.parse_args(argv)
+    page_cli.require_plots()
     shortened = a.seeds < 10 or a.steps is not None
     if shortened and a.docs.resolve() == DOCS.resolve():
         print(

@@ -118,6 +118,7 @@ def _window(rows: list[dict[str, float]], metric: str, head: bool) -> float:
 
 
 _fmt = page_cli.fmt
+paired = page_cli.paired
 
 
 def collect(work: Path) -> dict[str, dict[str, Any]]:
@@ -135,12 +136,6 @@ def collect(work: Path) -> dict[str, dict[str, Any]]:
                 },
             }
     return out
-
-
-def paired(a: list[float], b: list[float]) -> tuple[float, float, float]:
-    """95 % t interval of the per-seed difference a - b (seeds in the same order)."""
-    n = min(len(a), len(b))
-    return mean_ci([a[i] - b[i] for i in range(n)])
 
 
 def _order(means: dict[str, float]) -> str:
@@ -276,7 +271,8 @@ def page(data: dict[str, dict[str, Any]], seeds: int, quick: bool, fig_name: str
         "every step it broadcasts its genome, here together with its own fitness estimate "
         "(its `performance`); a receiver keeps one copy per (sender, sender's birth) and, "
         "with `exchange.medea.report = latest`, the fitness of the latest hearing. At the "
-        "end of every 400-step lifetime (one global clock) a robot with a non-empty store "
+        f"end of every {nav.get('exchange.medea.lifetime', 400)}-step lifetime (one global "
+        "clock) a robot with a non-empty store "
         "selects one stored genome by `exchange.medea.selection`, mutates it (Gaussian, "
         "sigma 0.1 of the half-range) and empties its store; one with an empty store goes "
         "inactive and listens. The fitness is the task measure averaged over the current "

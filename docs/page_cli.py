@@ -2,8 +2,9 @@
 make_odneat.py, make_selection.py): their command line (``--quick``, ``--seeds``,
 ``--work``, ``--out``, ``--report-only``), where their runs and page go (a quick run
 works in a temporary folder and writes under ``runs/<name>-quick/``, so that a smoke test
-never overwrites the committed page), and writing a page so that the hand-written
-reading after :data:`NOTES` survives regeneration.
+never overwrites the committed page), the interval formatter and the paired interval,
+and writing a page so that the hand-written reading after :data:`NOTES` survives
+regeneration.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -32,6 +34,15 @@ def fmt(c: tuple[float, float, float], d: int = 3) -> str:
     if math.isnan(c[1]) or math.isnan(c[2]):
         return f"{c[0]:.{d}f} (one value: no interval)"
     return f"{c[0]:.{d}f} [{c[1]:.{d}f}, {c[2]:.{d}f}]"
+
+
+def paired(a: list[float], b: list[float]) -> tuple[float, float, float]:
+    """95 % t interval of the per-seed difference a - b (seeds in the same order; the
+    longer list's extra seeds, not yet run in the other, left out)."""
+    from embodied.sweep import mean_ci
+
+    n = min(len(a), len(b))
+    return mean_ci([a[i] - b[i] for i in range(n)])
 
 
 def side(d: tuple[float, float, float]) -> str:
@@ -64,8 +75,24 @@ def parser(doc: str, name: str, per: str, work: str) -> argparse.ArgumentParser:
     return ap
 
 
+def require_plots() -> None:
+    """Stop with one error line, before any run (so that none is wasted), when the page's
+    figures cannot be drawn: matplotlib is not installed."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print(
+            "error: this page's figures need matplotlib, which is not installed: "
+            "python -m pip install -e '.[plots]'",
+            file=sys.stderr,
+        )
+        raise SystemExit(2) from None
+
+
 def settle(ap: argparse.ArgumentParser, a: argparse.Namespace, name: str) -> int:
-    """Fill in ``a.out`` and return the seeds (at least 2, for 95 % intervals)."""
+    """Fill in ``a.out`` and return the seeds (at least 2, for 95 % intervals); exit
+    with one line if the figures cannot be drawn (:func:`require_plots`)."""
+    require_plots()
     if a.out is None:
         a.out = Path(f"runs/{name}-quick/{name}.md") if a.quick else DOCS / f"{name}.md"
     a.out.parent.mkdir(parents=True, exist_ok=True)

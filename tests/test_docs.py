@@ -389,6 +389,12 @@ def test_box_reward_sources_splits_a_box_run_and_refuses_other_folders(tmp_path,
         assert run_scenario(sc, cfg.replace(**{"run.steps": 60}), opts).exit_code == 0
         s = box_reward_sources.sources(tmp_path / fitness, 30)
         assert 0.0 <= s["reward"] < 0.1  # at rest the reward is 0.5 a robot-step
+    # a run in a plain runs/ folder is named as itself; a sweep's run as <sweep>/<run>
+    plain = tmp_path / "work" / "runs" / "box_pushing-1"
+    plain.mkdir(parents=True)
+    assert box_reward_sources._label(plain) == "box_pushing-1"
+    (tmp_path / "work" / "sweep.json").write_text("{}")
+    assert box_reward_sources._label(plain) == "work/box_pushing-1"
     assert box_reward_sources.main([str(runs["box_pushing"]), "--steps", "0"]) == 2
     assert capsys.readouterr().err == "error: --steps = 0: an integer >= 1\n"
     assert box_reward_sources.main([str(runs["phototaxis"])]) == 2

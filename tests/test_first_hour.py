@@ -283,6 +283,35 @@ def test_without_matplotlib_sweeps_and_validate_say_so_and_write_no_png(tmp_path
     assert not (tmp_path / "v" / "validation.png").exists()
 
 
+@pytest.mark.parametrize(
+    "script",
+    [
+        "make_selection.py",
+        "make_odneat.py",
+        "make_monee.py",
+        "make_box_central.py",
+        "make_results.py",
+        "make_reality_gap.py",
+    ],
+)
+def test_page_scripts_without_matplotlib_stop_in_one_line_before_any_run(tmp_path, script):
+    work, out = tmp_path / "work", tmp_path / "page" / "page.md"
+    args = ["--work", str(work)]
+    if script != "make_reality_gap.py":
+        args += ["--out", str(out)] if script != "make_results.py" else ["--docs", str(out.parent)]
+    code = WITHOUT.format(name="matplotlib") + (
+        f"import runpy; runpy.run_path('docs/{script}', run_name='__main__')"
+    )
+    r = _py(code, *(["--quick"] if script.startswith(("make_sel", "make_od", "make_mo")) else []),
+            *args)  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert r.stderr == (
+        "error: this page's figures need matplotlib, which is not installed: "
+        "python -m pip install -e '.[plots]'\n"
+    )
+    assert not work.exists() and not out.exists()
+
+
 # ------------------------------------------------------------------ validate (items 4, 10)
 
 

@@ -34,6 +34,7 @@ def test_quick_mode_writes_the_page_the_row_and_the_figure(tmp_path):
     assert claims and all(ln.endswith("| no verdict (quick mode, a smoke test) |") for ln in claims)
     assert not re.search(r"\bnan\b", text)  # an interval of one value is said in words
     assert "navigation 4 robots x 600 steps, foraging 6 robots x 600 steps, 2 / 2 seeds" in text
+    assert "end of every 100-step lifetime" in text and "400-step" not in text  # quick's own
     for sel in ("random (mEDEA)", "binary tournament", "rank", "best"):
         assert f"| {sel} | 2 |" in text
     assert (out.parent / "figures" / "selection-quick.png").stat().st_size > 10_000
