@@ -12,6 +12,13 @@ minute: compare runs made one after the other, not across days.
 
     python benchmarks/compile_census.py                       # the quick start's scenario
     python benchmarks/compile_census.py survival --top 30 --set exchange.medea.lifetime=800
+    python benchmarks/compile_census.py --stages              # where the seconds go
+
+``--stages`` also times the stages of every compilation (numba's lowering of the typed
+code into LLVM IR, LLVM's optimisation and machine-code generation; the rest is typing
+and numba's smaller passes) by
+wrapping numba's own methods for the run; the names are numba 0.68's, and a stage whose
+method a numba release renamed is left out and said so.
 """
 
 from __future__ import annotations
@@ -54,12 +61,68 @@ class Census(ev.Listener):
         self.rows.append((total - nested, total, name, caller))
 
 
+# (label, module, class, method): each stage of a compilation, as numba 0.68 names it
+STAGES = [
+    ("lowering to LLVM IR (numba, in Python)", "numba.core.lowering", "BaseLower", "lower"),
+    (
+        "adding IR modules (text to LLVM, per-function passes)",
+        "numba.core.codegen",
+        "CPUCodeLibrary",
+        "add_ir_module",
+    ),
+    (
+        "  of which LLVM's per-function optimisation",
+        "numba.core.codegen",
+        "CPUCodeLibrary",
+        "_optimize_functions",
+    ),
+    (
+        "LLVM's optimisation of each linked module",
+        "numba.core.codegen",
+        "CPUCodeLibrary",
+        "_optimize_final_module",
+    ),
+    (
+        "machine code of each linked module",
+        "numba.core.codegen",
+        "CPUCodeLibrary",
+        "_finalize_final_module",
+    ),
+]
+
+
+def time_stages() -> dict[str, list[float]]:
+    """Wrap each of :data:`STAGES`' methods with a timer; the totals (seconds, calls)."""
+    import importlib
+
+    totals: dict[str, list[float]] = {}
+    for label, module, cls_name, method in STAGES:
+        cls = getattr(importlib.import_module(module), cls_name, None)
+        fn = getattr(cls, method, None)
+        if fn is None:
+            print(f"(not timed: {module}.{cls_name}.{method} is not in this numba)")
+            continue
+        acc = totals.setdefault(label, [0.0, 0])
+
+        def timed(*args, _fn=fn, _acc=acc, **kw):
+            t = time.perf_counter()
+            try:
+                return _fn(*args, **kw)
+            finally:
+                _acc[0] += time.perf_counter() - t
+                _acc[1] += 1
+
+        setattr(cls, method, timed)
+    return totals
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("scenario", nargs="?", default="phototaxis")
     p.add_argument("--steps", type=int, default=300, help="steps of the run (default 300)")
     p.add_argument("--top", type=int, default=25, help="rows to print (default 25)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--stages", action="store_true", help="also time each compilation stage")
     a = p.parse_args()
     if a.steps < 1 or a.top < 1:
         p.error("--steps and --top must be at least 1")
@@ -76,6 +139,7 @@ def main() -> int:
         return 2
     census = Census()
     ev.register("numba:compile", census)
+    stages = time_stages() if a.stages else {}
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
         opts = RunOptions(out=Path(out) / "run", no_rrd=True, quiet=True)
@@ -90,6 +154,12 @@ def main() -> int:
     print(f"{'self s':>7} {'total s':>8}  compiled (called from)")
     for s, t, name, caller in rows[: a.top]:
         print(f"{s:7.2f} {t:8.2f}  {name}  ({caller})")
+    if stages:
+        print("stages of all compilations:")
+        for label, (sec, calls) in stages.items():
+            print(f"{sec:7.2f} s {int(calls):5d} calls  {label}")
+        timed = sum(v[0] for k, v in stages.items() if not k.startswith(" "))
+        print(f"{own - timed:7.2f} s              the rest: typing, numba's other passes, caching")
     return code
 
 

@@ -119,11 +119,18 @@ def test_compile_census_lists_what_a_cold_run_compiles(tmp_path):
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     script = str(ROOT / "benchmarks" / "compile_census.py")
-    cmd = [sys.executable, script, "--steps", "2", "--top", "1000"]
+    cmd = [sys.executable, script, "--steps", "2", "--top", "1000", "--stages"]
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     assert r.returncode == 0, r.stderr
     head, _, *rows = r.stdout.splitlines()
     assert "phototaxis, 2 steps" in head and "compilations" in head
+    at = rows.index("stages of all compilations:")
+    rows, stages = rows[:at], rows[at + 1 :]
+    assert "not timed" not in r.stdout  # every stage's method is in this numba
+    own = float(head.split(" compilations, ")[1].split(" s ")[0])
+    parts = [float(x.split()[0]) for x in stages if "of which" not in x]
+    assert len(parts) == 5 and all(x > 0 for x in parts)
+    assert sum(parts) == pytest.approx(own, abs=0.2)  # the stages and the rest make the whole
     names = " ".join(rows)
     assert "embodied.sensors.sense_kernel  ((the run))" in names
     assert "embodied.exchange.pgta.pgta_step  ((the run))" in names
