@@ -596,8 +596,8 @@ class World:
 
     def _physics(self) -> None:
         """pymunk's step, then everything up to the performance measure in one compiled
-        call (:func:`_settle`): bodies read back, overlaps projected, scene and floor
-        updated, batteries advanced (the energy phase)."""
+        call (:func:`embodied.kernels.settle`): bodies read back, overlaps projected, scene
+        and floor updated, batteries advanced (the energy phase)."""
         ph, sc, e, f = self.physics, self.scene, self.cfg.energy, self.floor
         start = (
             self._station_draws.next(self.streams["energy"]) if e.enabled and f.n_stations else 0
