@@ -247,14 +247,14 @@ def validate(
         sets.append(("baseline", genomes, True))
     # every condition's world is built once before any trial: a refused value (an
     # unknown IR model, a table that cannot be read) stops the command before the work
-    plans = []
+    plans, warnings = [], []
     for name, cond in conds:
         cfg0 = _condition_cfg(base, cond).replace(**{"run.seed": seed, "run.steps": steps})
         for _, g, is_base in sets:
             _trial_world(run, cfg0, g, is_base)
-        if not quiet:  # a key the condition sets that this run never reads
-            for line in run.scenario.warnings(cfg0, list(cond.get("set", ()))):
-                print(f"warning: {name}: {line}", file=sys.stderr)
+        # a key the condition sets that this run never reads
+        lines = run.scenario.warnings(cfg0, list(cond.get("set", ())))
+        warnings += [f"warning: {name}: {line}" for line in lines]
         plans.append((name, cfg0))
     dest = out or folder / "validation"
     held = [f for f in ("validation.csv", "summary.csv") if (dest / f).exists()]
@@ -265,6 +265,9 @@ def validate(
             f"another folder, or --force to replace the validation it already holds ({held[0]})",
         )
     made = make_folder(dest)
+    if not quiet:  # after every refusal, so that a refused command prints its error alone
+        for line in warnings:
+            print(line, file=sys.stderr)
     try:
         for name, cfg0 in plans:
             for gname, g, is_base in sets:

@@ -266,6 +266,10 @@ def test_a_variant_the_run_never_reads_is_warned_about(tmp_path, capsys):
     args = ["--variant", "motors.noise_sd=0.1", "--out", str(tmp_path / "w")]
     assert validate_main([*base, *args]) == 0
     assert capsys.readouterr().err == ""
+    # a refused --out is the one line a refused command prints (the warning came first)
+    assert validate_main([*base, "--variant", "arena.width=3", "--out", str(tmp_path / "v")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --out = "), err
 
 
 def test_export_refuses_an_unwritable_folder_and_keeps_an_earlier_export(tmp_path, capsys):
