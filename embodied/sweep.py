@@ -37,6 +37,7 @@ import tarfile
 import tempfile
 import time
 import traceback
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -853,9 +854,11 @@ def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
             for k, v in last.items():
                 if k not in ("step", "time_s"):
                     row[f"final:{k}"] = v
-            for k in last:
-                if k not in ("step", "time_s"):
-                    row[f"mean:{k}"] = float(np.nanmean([r.get(k, math.nan) for r in m]))
+            with warnings.catch_warnings():  # a measure undefined all run: NaN, no warning
+                warnings.simplefilter("ignore", RuntimeWarning)
+                for k in last:
+                    if k not in ("step", "time_s"):
+                        row[f"mean:{k}"] = float(np.nanmean([r.get(k, math.nan) for r in m]))
             row["steps"] = int(last["step"])
         rows.append(row)
         series.setdefault(run["condition"], []).append(m if s.get("status") == "completed" else [])
@@ -880,11 +883,14 @@ def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
         }
         done = [r for r in mine if r["status"] == "completed"]  # a partial run's last row
         for k in keys:  # is from an earlier step than a finished run's: not averaged in
-            m, lo, hi = mean_ci([r[k] for r in done if r.get(k) not in (None, "")])
+            vals = [r[k] for r in done if r.get(k) not in (None, "")]
+            m, lo, hi = mean_ci(vals)
             srow[k], srow[k + ":ci_low"], srow[k + ":ci_high"] = m, lo, hi
+            # the runs the mean is over: a measure undefined in a run (NaN) is left out
+            srow[k + ":n"] = sum(v == v for v in vals)
         summary_rows.append(srow)
     write_table(out / "summary.csv", summary_rows)
-    plotted = _plots(out, plan, series, metrics)
+    plotted, undefined = _plots(out, plan, series, metrics)
     note = None
     if plotted == [NO_MATPLOTLIB]:
         plotted, note = [], NO_MATPLOTLIB
@@ -895,6 +901,7 @@ def report(out: Path, metrics: Sequence[str] | None = None) -> dict[str, Any]:
         "failed": sum(r["status"] == "failed" for r in rows),
         "summary": summary_rows,
         "plots": plotted,
+        "unplotted": undefined,
     }
 
 
@@ -907,30 +914,33 @@ def _plots(
     plan: Plan,
     series: dict[int, list[list[dict[str, float]]]],
     metrics: Sequence[str] | None,
-) -> list[str]:
+) -> tuple[list[str], list[str]]:
+    """One PNG per metric: (files written, metrics left out because no run has a value
+    of them, as a scenario's measure before its first window; an empty plot says nothing)."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return [NO_MATPLOTLIB]
+        return [NO_MATPLOTLIB], []
     first = next((m for runs in series.values() for m in runs if m), [])
     if not first:
-        return []
+        return [], []
     names = (
         list(metrics)
         if metrics
         else ["mean_performance", *[k for k in first[0] if k.startswith("external_")][:3]]
     )
-    written = []
+    written, undefined = [], []
     for name in names:
+        bands = {c: mean_band(runs, name) for c, runs in sorted(series.items())}
+        bands = {c: b for c, b in bands.items() if b is not None and np.isfinite(b[2][:, 0]).any()}
+        if not bands:
+            undefined.append(name)
+            continue
         fig, ax = plt.subplots(figsize=(6, 3.6))
-        for c, runs in sorted(series.items()):
-            band = mean_band(runs, name)
-            if band is None:
-                continue
-            steps, _, ci, used = band
+        for c, (steps, _, ci, used) in bands.items():
             label = _label(plan["conditions"][c]) + f" (n={used})"
             ax.plot(steps, ci[:, 0], label=label, marker="o" if len(steps) < 2 else None)
             ax.fill_between(steps, ci[:, 1], ci[:, 2], alpha=0.2)
@@ -943,7 +953,7 @@ def _plots(
         fig.savefig(path, dpi=120)
         plt.close(fig)
         written.append(path.name)
-    return written
+    return written, undefined
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -1153,6 +1163,11 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
         print(summary["plot_note"])
     elif summary.get("plots"):
         print("plots: " + ", ".join(str(out / p) for p in summary["plots"]))
+    if summary.get("unplotted"):
+        print(
+            "not plotted, undefined in every run so far (docs/scenarios.md says when each "
+            "measure is defined): " + ", ".join(summary["unplotted"])
+        )
 
 
 def report_main(argv: Sequence[str]) -> int:

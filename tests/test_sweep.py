@@ -459,3 +459,49 @@ def test_progress_in_a_log_prints_a_line_only_when_counts_change(capsys):
     assert len(lines) == 2
     assert lines[0].startswith("sweep: 0/3 done, 2 running, 1 queued, 0 failed")
     assert lines[1].startswith("sweep: 1/3 done, 2 running, 0 failed")
+
+
+def test_the_summary_says_how_many_runs_a_mean_is_over(tmp_path):
+    """A measure undefined in a completed run (NaN) is left out of its condition's mean:
+    ``<column>:n`` counts the runs the mean and its interval are over."""
+    plan = make_plan("straight_line", {}, 3, 0, {"run.steps": 60, "robots.count": 4})
+    out = tmp_path / "s"
+    run_sweep(plan, out, workers=1, quiet=True)
+    key = "final:mean_performance"
+    (row,) = report(out)["summary"]
+    assert row["completed"] == 3 and row[key + ":n"] == 3
+    metrics = out / "runs" / "c000-r001" / "metrics.csv"
+    lines = metrics.read_text().splitlines()
+    head = lines[0].split(",")
+    last = lines[-1].split(",")
+    last[head.index("mean_performance")] = "nan"
+    metrics.write_text("\n".join([*lines[:-1], ",".join(last)]) + "\n")
+    finals = {int(r["run"]): float(r[key]) for r in _numbers(out)} | {1: math.nan}
+    (row,) = report(out)["summary"]
+    assert row["completed"] == 3 and row[key + ":n"] == 2
+    assert row[key] == pytest.approx((finals[0] + finals[2]) / 2)
+    assert row["mean:mean_performance:n"] == 2  # the run's mean over time is NaN too
+
+
+def test_a_measure_undefined_in_every_run_gets_no_empty_plot_and_no_warning(tmp_path, capsys):
+    """Wandering's coverage needs a whole window: 30-step runs have none. The sweep
+    writes no empty PNG for it, says so, and numpy's "Mean of empty slice" warning
+    does not reach the user."""
+    pytest.importorskip("matplotlib")
+    import warnings
+
+    plan = make_plan("wandering", {}, 2, 0, {"run.steps": 30, "robots.count": 4})
+    out = tmp_path / "s"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        summary = run_sweep(plan, out, workers=1, quiet=True)
+    assert "external_squares_visited" in summary["unplotted"]
+    assert not (out / "external_squares_visited.png").exists()
+    assert "mean_performance.png" in summary["plots"]
+    assert (out / "mean_performance.png").exists()
+    from embodied.sweep import _print_summary
+
+    _print_summary(summary, out)
+    text = capsys.readouterr().out
+    assert "not plotted, undefined in every run so far" in text
+    assert "external_squares_visited" in text.split("not plotted")[1]
