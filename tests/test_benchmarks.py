@@ -136,3 +136,30 @@ def test_compile_census_lists_what_a_cold_run_compiles(tmp_path):
     assert "embodied.exchange.pgta.pgta_step  ((the run))" in names
     # the error path of a slice copy and numba's sort stay out of the quick start's kernels
     assert "raise_with_shape_context" not in names and "quicksort" not in names
+
+
+def test_vs_roborobo_writes_the_template_with_its_settings_and_refuses_a_bare_folder(tmp_path):
+    """The Roborobo comparison changes only the keys it names in the template (robot and
+    step counts, batch mode, no display, no logs) and appends one the template lacks;
+    without a built roborobo3 folder it stops in one line. Roborobo itself is not
+    installed here: docs/performance.md has the pairs measured with it."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from vs_roborobo import SETTINGS, bench_config
+    finally:
+        sys.path.pop(0)
+    template = (
+        "gInitialNumberOfRobots = 200\ngBatchMode = false\n# gMaxIt = 5 (a comment)\n"
+        "gMaxIt = 80400 #-1\ngDisplayMode = 1\ngSensorRange = 16\n"
+    )
+    out = bench_config(template, 20, 1000)
+    lines = [ln.partition("=") for ln in out.splitlines() if ln and not ln.startswith("#")]
+    keys = {k.strip(): v.strip() for k, _, v in lines}
+    assert keys["gInitialNumberOfRobots"] == "20" and keys["gMaxIt"] == "1000"
+    assert keys["gSensorRange"] == "16"  # the template's own
+    assert all(keys[k] == v for k, v in SETTINGS.items())  # set or appended
+    assert "# gMaxIt = 5 (a comment)" in out
+    r = _script("vs_roborobo.py", "--roborobo", str(tmp_path), timeout=60)
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith(
+        f"vs_roborobo.py: error: --roborobo = {tmp_path}: a built roborobo3 folder"
+    )
