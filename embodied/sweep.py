@@ -942,7 +942,11 @@ def _plots(
         fig, ax = plt.subplots(figsize=(6, 3.6))
         for c, (steps, _, ci, used) in bands.items():
             label = _label(plan["conditions"][c]) + f" (n={used})"
-            ax.plot(steps, ci[:, 0], label=label, marker="o" if len(steps) < 2 else None)
+            if len(steps) < 2:  # one row: the interval as an error bar (a band needs two)
+                err = np.abs(ci[:, 1:] - ci[:, :1]).T
+                ax.errorbar(steps, ci[:, 0], yerr=err, fmt="o", capsize=4, label=label)
+                continue
+            ax.plot(steps, ci[:, 0], label=label)
             ax.fill_between(steps, ci[:, 1], ci[:, 2], alpha=0.2)
         ax.set_xlabel("step")
         ax.set_ylabel(name)
@@ -1128,8 +1132,10 @@ def sweep_main(argv: Sequence[str]) -> int:
         return 2
     if not a.quiet:
         _print_summary(summary, a.out)
-    elif summary.get("plot_note"):  # a file the user may count on was not written
-        print(summary["plot_note"], file=sys.stderr)
+    else:  # files the user may count on that were not written
+        for line in (summary.get("plot_note"), _unplotted(summary)):
+            if line:
+                print(line, file=sys.stderr)
     if "interrupted" in summary:
         print(
             f"sweep stopped by {summary['interrupted']}: {summary['completed']} of "
@@ -1163,11 +1169,18 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
         print(summary["plot_note"])
     elif summary.get("plots"):
         print("plots: " + ", ".join(str(out / p) for p in summary["plots"]))
-    if summary.get("unplotted"):
-        print(
-            "not plotted, undefined in every run so far (docs/scenarios.md says when each "
-            "measure is defined): " + ", ".join(summary["unplotted"])
-        )
+    if line := _unplotted(summary):
+        print(line)
+
+
+def _unplotted(summary: dict[str, Any]) -> str | None:
+    """The line naming the measures left unplotted (:func:`_plots`), if any."""
+    if not summary.get("unplotted"):
+        return None
+    return (
+        "not plotted, undefined in every run so far (docs/scenarios.md says when each "
+        "measure is defined): " + ", ".join(summary["unplotted"])
+    )
 
 
 def report_main(argv: Sequence[str]) -> int:

@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from embodied.scenario import get_scenario
@@ -423,24 +424,36 @@ def test_a_sweep_no_run_of_which_could_start_is_refused_before_its_folder(tmp_pa
         assert not (tmp_path / "s").exists()
 
 
-def test_a_sweep_of_one_metrics_row_plots_its_point_as_a_marker(tmp_path, monkeypatch):
-    """A curve of one point is drawn with a marker: as a line it drew nothing."""
+def test_a_sweep_of_one_metrics_row_plots_its_interval_as_an_error_bar(tmp_path, monkeypatch):
+    """A curve of one point is its mean with the interval as an error bar: as a line it
+    drew nothing, and as a lone marker the axes spanned an interval that was not drawn.
+    Longer curves are lines with bands."""
     axes = pytest.importorskip("matplotlib.axes")
     calls = []
-    plot = axes.Axes.plot
+    plot, errorbar = axes.Axes.plot, axes.Axes.errorbar
 
-    def spy(self, *args, **kwargs):
-        calls.append((len(args[0]) if args else 0, kwargs.get("marker")))
+    def spy_plot(self, *args, **kwargs):
+        calls.append(("plot", len(args[0]) if args else 0, kwargs.get("marker")))
         return plot(self, *args, **kwargs)
 
-    monkeypatch.setattr(axes.Axes, "plot", spy)
+    def spy_errorbar(self, *args, **kwargs):
+        calls.append(("errorbar", len(args[0]), np.ravel(kwargs["yerr"])))
+        return errorbar(self, *args, **kwargs)
+
+    monkeypatch.setattr(axes.Axes, "plot", spy_plot)
+    monkeypatch.setattr(axes.Axes, "errorbar", spy_errorbar)
     fixed = {"run.steps": 100, "robots.count": 3, "record.every": 100}
-    run_sweep(make_plan("phototaxis", {}, 2, 0, fixed), tmp_path / "s", workers=1, quiet=True)
-    assert calls and all(marker == "o" for n, marker in calls if n == 1)
+    plan = make_plan("straight_line", {}, 3, 0, {**fixed, "robots.count": 4})
+    out = run_sweep(plan, tmp_path / "s", workers=1, quiet=True)
+    bars = [c for c in calls if c[0] == "errorbar"]
+    assert bars and all(n == 1 for _, n, _ in bars)
+    (row,) = out["summary"]
+    m, lo, hi = (row[f"final:mean_performance{x}"] for x in ("", ":ci_low", ":ci_high"))
+    assert hi > lo and any(np.allclose(e, [m - lo, hi - m]) for _, _, e in bars)
     calls.clear()
     fixed["run.steps"] = 300
     run_sweep(make_plan("phototaxis", {}, 2, 0, fixed), tmp_path / "t", workers=1, quiet=True)
-    assert calls and all(marker is None for _, marker in calls)
+    assert calls and all(c[0] == "plot" and c[2] is None for c in calls)
 
 
 def test_progress_in_a_log_prints_a_line_only_when_counts_change(capsys):
@@ -505,3 +518,9 @@ def test_a_measure_undefined_in_every_run_gets_no_empty_plot_and_no_warning(tmp_
     text = capsys.readouterr().out
     assert "not plotted, undefined in every run so far" in text
     assert "external_squares_visited" in text.split("not plotted")[1]
+    # --quiet prints nothing but what was not written, on stderr
+    args = ["wandering", "--seeds", "2", "--steps", "30", "--robots", "4", "--workers", "1"]
+    assert sweep_main([*args, "--quiet", "--out", str(tmp_path / "q")]) == 0
+    cap = capsys.readouterr()
+    assert cap.out == "" and cap.err.startswith("not plotted, undefined in every run so far")
+    assert "external_squares_visited" in cap.err and len(cap.err.splitlines()) == 1
