@@ -91,6 +91,11 @@ def ours(robots: int, batch: int) -> dict[int, float]:
     return {int(r["batch"]): float(r["robot_steps_per_s"]) for r in rows}
 
 
+def _refuse(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return 2
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--roborobo", type=Path, required=True, help="a built roborobo3 folder")
@@ -99,14 +104,15 @@ def main() -> int:
     p.add_argument("--steps", type=int, default=200_000, help="Roborobo's steps (default 200k)")
     p.add_argument("--pairs", type=int, default=5, help="interleaved pairs (default 5)")
     a = p.parse_args()
-    for name, v, lo in (("robots", a.robots, 1), ("batch", a.batch, 1), ("steps", a.steps, 1),
-                        ("pairs", a.pairs, 1)):  # fmt: skip
-        if v < lo:
-            p.error(f"--{name} = {v}: at least {lo}")
+    for name in ("robots", "batch", "steps", "pairs"):
+        if getattr(a, name) < 1:
+            return _refuse(f"--{name} = {getattr(a, name)}: at least 1")
     folder = a.roborobo.expanduser().resolve()
     template = folder / "config" / "template_medea.properties"
     if not (folder / "roborobo").is_file() or not template.is_file():
-        p.error(f"--roborobo = {folder}: a built roborobo3 folder (roborobo, {template.name})")
+        return _refuse(
+            f"--roborobo = {folder}: a built roborobo3 folder (roborobo, config/{template.name})"
+        )
     text = bench_config(template.read_text(), a.robots, a.steps)
     with tempfile.NamedTemporaryFile("w", suffix=".properties", delete=False) as f:
         f.write(text)

@@ -268,6 +268,7 @@ def validate(
     if not quiet:  # after every refusal, so that a refused command prints its error alone
         for line in warnings:
             print(line, file=sys.stderr)
+    wide = max(18, *(len(name) for name, _ in plans))
     try:
         for name, cfg0 in plans:
             for gname, g, is_base in sets:
@@ -279,7 +280,7 @@ def validate(
                     )
                     if not quiet:
                         print(
-                            f"  {gname:24s} {name:18s} trial {t}: {score} = "
+                            f"  {gname:24s} {name:{wide}s} trial {t}: {score} = "
                             f"{res.get(score, math.nan):.4g}",
                             flush=True,
                         )

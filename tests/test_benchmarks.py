@@ -160,6 +160,9 @@ def test_vs_roborobo_writes_the_template_with_its_settings_and_refuses_a_bare_fo
     assert all(keys[k] == v for k, v in SETTINGS.items())  # set or appended
     assert "# gMaxIt = 5 (a comment)" in out
     r = _script("vs_roborobo.py", "--roborobo", str(tmp_path), timeout=60)
-    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith(
-        f"vs_roborobo.py: error: --roborobo = {tmp_path}: a built roborobo3 folder"
+    assert r.returncode == 2 and r.stderr == (
+        f"error: --roborobo = {tmp_path}: a built roborobo3 folder (roborobo, "
+        "config/template_medea.properties)\n"
     )
+    r = _script("vs_roborobo.py", "--roborobo", str(tmp_path), "--pairs", "0", timeout=60)
+    assert r.returncode == 2 and r.stderr == "error: --pairs = 0: at least 1\n"

@@ -270,6 +270,14 @@ def test_a_variant_the_run_never_reads_is_warned_about(tmp_path, capsys):
     assert validate_main([*base, "--variant", "arena.width=3", "--out", str(tmp_path / "v")]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("error: --out = "), err
+    # a long condition name widens its column instead of running into "trial"
+    assert (
+        validate_main([*base, "--variant", "motors.noise_sd=0.125", "--out", str(tmp_path / "x")])
+        == 0
+    )
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if " trial 0: " in ln]
+    assert any("variant motors.noise_sd=0.125 trial 0: " in ln for ln in lines), lines
+    assert len({ln.index(" trial 0: ") for ln in lines}) == 1  # one column for all
 
 
 def test_export_refuses_an_unwritable_folder_and_keeps_an_earlier_export(tmp_path, capsys):
