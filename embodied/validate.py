@@ -361,7 +361,7 @@ def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> 
     except ImportError:
         return False
     conds = list(dict.fromkeys(s["condition"] for s in summary))
-    fig, ax = plt.subplots(figsize=(max(4.5, 1.2 * len(conds)), 3.5))
+    fig, ax = plt.subplots(figsize=(max(5.5, 1.2 * len(conds) + 1.5), 3.5))  # legend right
     for k, (g, marker) in enumerate(((label, "o"), ("baseline", "s"))):
         xs, ys, es = [], [], []
         for i, c in enumerate(conds):
@@ -374,10 +374,11 @@ def _plot(path: Path, summary: list[dict[str, Any]], score: str, label: str) -> 
             ax.errorbar(xs, ys, yerr=es, fmt=marker, capsize=3, label=g)
     ax.set_xticks(range(len(conds)), conds, rotation=20, fontsize=8)
     ax.set_xlim(-0.6, len(conds) - 0.4)  # room around one condition's markers too
+    ax.margins(y=0.1)  # a marker at the top or bottom of the range stays whole
     ax.set_ylabel(score, fontsize=8)
     ax.set_title("frozen genomes: mean and sd over trials", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # over no marker
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -376,3 +376,28 @@ def test_summary_of_a_metric_undefined_in_every_trial_is_nan_without_a_warning()
         (row,) = _summarise(rows, "score", higher=True)
     assert row["score:f_avg"] == 2.0 and row["score:f_min"] == 1.0
     assert math.isnan(row["m:f_avg"]) and math.isnan(row["m:f_min"]) and math.isnan(row["m:sd"])
+
+
+def test_the_validation_plot_keeps_every_marker_whole_and_clear_of_its_legend(
+    tmp_path, monkeypatch
+):
+    """A score at the top of the range (the baseline's, say) was drawn on the axes' edge,
+    half cut off, under the legend."""
+    plt = pytest.importorskip("matplotlib.pyplot")
+    from embodied.validate import _plot
+
+    figs = []
+    monkeypatch.setattr(plt, "close", figs.append)
+    summary = [
+        {"genomes": g, "condition": c, "s:f_avg": v, "s:sd": 0.0}
+        for g, v in (("population", 0.0), ("baseline", 0.1667))
+        for c in ("noise x1", "variant arena.width=3")
+    ]
+    assert _plot(tmp_path / "v.png", summary, "s", "population")
+    (fig,) = figs
+    (ax,) = fig.axes
+    lo, hi = ax.get_ylim()
+    assert lo < 0.0 and hi > 0.1667 + 0.01  # room above and below the extreme markers
+    fig.canvas.draw()
+    box, legend = ax.get_window_extent(), ax.get_legend().get_window_extent()
+    assert not box.overlaps(legend)
